@@ -1,0 +1,1 @@
+"""The controller-side process: reference, control law, adaptation, compensation, trigger."""

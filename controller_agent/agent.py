@@ -1,0 +1,148 @@
+"""The controller agent's logic, independent of the transport and the clock.
+
+Each step k (t = k dt), between the robot agent's two phases:
+
+- take the state messages due by t (by sequence number); with a predictor, feed each to it;
+- on a new sample, evaluate the control law (a control update) and send the command: always in
+  ``tt`` and ``sc``, on the Lyapunov trigger J > 0 (4.32 / 5.35) in ``ca``;
+- advance, on its own clock, the auxiliary compensation system (5.14) or the predictor (5.42).
+
+The adaptive laws are integrated at each control update over the interval since the previous
+one, with that update's error variables and the command the plant received meanwhile: forward
+Euler at dt in ``tt``/``ca``, the exact integral of the held signals (4.50) in ``sc``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+from hil import keys
+from hil.compensator import AuxiliaryCompensator
+from hil.control.backstepping import AdaptiveBackstepping, Gains, LawOutput
+from hil.descriptor import RunDescriptor
+from hil.messages import CommandMsg, StateMsg
+from hil.predictor import StatePredictor
+from hil.references import make_reference
+from hil.transport import Transport
+from hil.triggers import LyapunovTrigger, norm
+
+EPS = 1e-9
+
+
+@dataclass
+class ControllerTrace:
+    """Per control update: time [s], the computed u, the u^ET held after the decision; sent: step indices."""
+
+    t: list = field(default_factory=list)
+    u: list = field(default_factory=list)
+    u_et: list = field(default_factory=list)
+    sent: list = field(default_factory=list)
+
+
+class ControllerAgent:
+    """Controller-side logic.
+
+    Parameters
+    ----------
+    desc : the run descriptor (the controller's scenario run)
+    transport : polls states, publishes commands
+    robot_id : the namespace of the robot's keys
+    """
+
+    def __init__(self, desc: RunDescriptor, transport: Transport, robot_id: str = "r1"):
+        self.desc = desc
+        self.transport = transport
+        self.state_key, self.cmd_key = keys.state(robot_id), keys.cmd(robot_id)
+        self.reference = make_reference(desc.reference, desc.initial_pose)
+        model = desc.model(nominal=True)
+        theta0, p0 = model.parameters(0.0)
+        self.gains = Gains(tuple(desc.gain("c1")), tuple(desc.gain("c2")), desc.gain("kappa1"),
+                           tuple(desc.gain("gamma1")), tuple(desc.gain("gamma2")))
+        self.law = AdaptiveBackstepping(model, self.gains, theta0, p0, feedforward=desc.mode != "sc",
+                                        adaptive=desc.adaptation, box=tuple(desc.projection))
+        self.trigger = LyapunovTrigger(desc.zeta, self.gains.c1, self.gains.c2)
+        self.compensator = AuxiliaryCompensator(self.gains.kappa1) if desc.compensation == "eta" else None
+        self.predictor = (StatePredictor(model, tuple(desc.gain("predictor")), desc.delay_ca)
+                          if desc.compensation == "predictor" else None)
+        self.tau = desc.delay_ca if desc.compensation != "none" else 0.0  # the delay the controller models
+        self.latest: StateMsg | None = None
+        self.u_et: tuple[float, float] = (0.0, 0.0)
+        self.history: deque = deque([(-math.inf, (0.0, 0.0))])  # (send time, u^ET)
+        self.seq = 0
+        self.control_updates = 0
+        self.j_positive_steps = 0
+        self._previous: tuple | None = None  # (output, nu, u at the plant, t) of the last update
+        self.trace = ControllerTrace()
+
+    def step(self, k: int) -> None:
+        """Step k: receive, maybe compute and send, advance the compensator or predictor."""
+        t = k * self.desc.dt
+        fresh = [m for m in self.transport.poll(self.state_key, t)
+                 if self.latest is None or m.seq > self.latest.seq]
+        if fresh:
+            if self.predictor:
+                for m in fresh:
+                    self.predictor.measure(t, m.t, m.q + m.nu)
+            self.latest = fresh[-1]
+            self._update(k, t)
+        if self.compensator and self.latest:
+            self.compensator.step(self.desc.dt, self.latest.q[2], self.law.g_hat(), self.u_et,
+                                  self.u_at(t - self.tau))
+        if self.predictor:
+            self.predictor.step(t, self.desc.dt, self.u_et)
+
+    def u_at(self, when: float) -> tuple[float, float]:
+        """The command u^ET held at time ``when`` [s] (zero before the first)."""
+        while len(self.history) > 1 and self.history[1][0] <= when + EPS:
+            self.history.popleft()
+        return self.history[0][1]
+
+    def _state(self) -> tuple:
+        if self.predictor:
+            x = self.predictor.x_hat
+            return x[:3], x[3:]
+        return self.latest.q, self.latest.nu
+
+    def _update(self, k: int, t: float) -> None:
+        q, nu = self._state()
+        shift = self.predictor is not None and self.desc.predictor_reference == "shifted"
+        ref = self.reference.sample(t + self.desc.delay_ca if shift else t)
+        if self._previous:
+            out, nu_prev, u_plant, t_prev = self._previous
+            self.law.adapt(out, nu_prev, u_plant, t - t_prev)
+        out = self._evaluate(q, nu, ref)
+        self.control_updates += 1
+        send = True
+        if self.desc.mode != "sc":
+            decision = self.trigger.evaluate((out.u[0] - self.u_et[0], out.u[1] - self.u_et[1]), out)
+            self.j_positive_steps += decision.j0 > 0.0
+            if self.desc.mode == "ca":
+                send = decision.fire or not self.trace.sent
+        if send:
+            self._send(k, t, out.u)
+        self.trace.t.append(t)
+        self.trace.u.append(out.u)
+        self.trace.u_et.append(self.u_et)
+        self._previous = (out, nu, self.u_at(t - self.tau), t)
+
+    def _evaluate(self, q, nu, ref) -> LawOutput:
+        c = self.compensator
+        if c is None:
+            return self.law.control(q, nu, ref)
+        return self.law.control(q, nu, ref, c.eta1, c.eta2, c.eta1_dot(q[2]))
+
+    def _send(self, k: int, t: float, u: tuple[float, float]) -> None:
+        self.u_et = u
+        self.history.append((t, u))
+        g = self.law.g_hat()
+        msg = CommandMsg(self.seq, t, u, norm(self.law.theta_hat), norm(g))
+        self.transport.publish(self.cmd_key, msg, t)
+        self.seq += 1
+        self.trace.sent.append(k)
+
+    def counters(self) -> dict:
+        """Counters for the run's figures."""
+        return {"control_updates": self.control_updates, "tx_actuator": len(self.trace.sent),
+                "j_positive_steps": self.j_positive_steps, "projection_steps": self.law.projection_steps}

@@ -1,0 +1,244 @@
+"""The run descriptor: everything both agents need to run one experiment (DESIGN.md section 3).
+
+The controller agent sends it to the robot agent before step 0, so the robot agent needs no
+scenario of its own. ``RunDescriptor.from_dict`` validates every field and raises
+``ConfigError`` naming the offending key and value.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from hil.models import RobotModel, make_model
+from hil.references import KINDS as REFERENCE_KINDS
+
+MODES = ("tt", "ca", "sc")
+COMPENSATIONS = ("none", "eta", "predictor")
+SENSOR_TRIGGERS = ("hold", "literal")
+PREDICTOR_REFERENCES = ("shifted", "unshifted")
+PLANTS = ("torque", "velocity")
+CLOCKS = ("lockstep", "realtime")
+SCHEMES = ("etac",)
+
+
+class ConfigError(ValueError):
+    """A bad scenario, option or descriptor value; the message names it."""
+
+
+@dataclass(frozen=True)
+class RunDescriptor:
+    """One run. Units: seconds, metres, radians; gains as diagonals.
+
+    Attributes
+    ----------
+    mode : channel mode, ``tt``, ``ca`` or ``sc``
+    zeta : trigger parameter in (0, 1) (unused in ``tt``)
+    T, dt : run length and sampling period [s]
+    plant : ``{"model": "torque" | "velocity", ...model parameters}`` (hil.models)
+    uncertainty : time-varying parameters of section 4.5 / 5.3.3 in the plant
+    initial_pose : (x [m], y [m], heading [rad]); the robot starts at rest
+    reference : ``{"kind": ..., ...}`` (hil.references)
+    gains : c1 (3), c2 (2), kappa1, gamma1 (n_theta), gamma2 (n_p), lipschitz, predictor (5)
+    adaptation : integrate the adaptive laws (false: known parameters, section 5.4)
+    compensation : ``none``, ``eta`` (5.14) or ``predictor`` (5.42)
+    predictor_reference : compare the prediction with q_r(t + tau_ca) (``shifted``) or q_r(t)
+    sensor_trigger : ``hold`` (tracking-error hold, default) or ``literal`` (printed triggers)
+    delay_sc, delay_ca : constant one-way delays robot-to-controller and back [s]
+    projection : box factors (lo, hi) that keep G-hat within lo..hi times nominal
+    sensor_noise : standard deviations of the twin's measurement noise (x, y, theta, v, w)
+    plant_step : largest RK4 step of the plant integration [s]
+    """
+
+    scenario: str = "custom"
+    label: str = ""
+    mode: str = "tt"
+    zeta: float = 0.8
+    T: float = 30.0
+    dt: float = 0.02
+    seed: int = 0
+    clock: str = "lockstep"
+    scheme: str = "etac"
+    plant: dict = field(default_factory=lambda: {"model": "velocity"})
+    uncertainty: bool = False
+    initial_pose: tuple = (0.0, 0.0, 0.0)
+    reference: dict = field(default_factory=lambda: {"kind": "circle", "through_start": True})
+    gains: dict = field(default_factory=dict)
+    adaptation: bool = True
+    compensation: str = "none"
+    predictor_reference: str = "shifted"
+    sensor_trigger: str = "hold"
+    delay_sc: float = 0.0
+    delay_ca: float = 0.0
+    projection: tuple = (0.5, 2.0)
+    sensor_noise: tuple = (0.0, 0.0, 0.0, 0.0, 0.0)
+    plant_step: float = 0.005
+    version: int = 1
+
+    @property
+    def steps(self) -> int:
+        """Number of samples, T / dt."""
+        return int(round(self.T / self.dt))
+
+    def model(self, nominal: bool = False) -> RobotModel:
+        """The plant model; ``nominal`` drops the time-varying uncertainty (the controller's view)."""
+        params = {k: v for k, v in self.plant.items() if k != "model"}
+        return make_model(self.plant["model"], {**params, "uncertain": self.uncertainty and not nominal})
+
+    def gain(self, name: str):
+        """A gain with its default for this plant."""
+        return self.gains.get(name, default_gains(self.plant["model"])[name])
+
+    def to_dict(self) -> dict:
+        """Plain data (lists, dicts, numbers, strings) for JSON and messages."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "RunDescriptor":
+        """Validate and build; raises ConfigError naming the offending key and value."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        for key in data:
+            if key not in names:
+                raise ConfigError(f"unknown run key {key!r}{_suggest(key, names)}")
+        kw = {k: (tuple(v) if isinstance(v, list) and k in _TUPLES else v) for k, v in data.items()}
+        try:
+            desc = cls(**kw)
+        except TypeError as exc:
+            raise ConfigError(str(exc)) from None
+        desc.validate()
+        return desc
+
+    def validate(self) -> None:
+        """Check every field; raise ConfigError with the key and value at the first bad one."""
+        _choice("mode", self.mode, MODES)
+        _choice("compensation", self.compensation, COMPENSATIONS)
+        _choice("sensor_trigger", self.sensor_trigger, SENSOR_TRIGGERS)
+        _choice("predictor_reference", self.predictor_reference, PREDICTOR_REFERENCES)
+        _choice("clock", self.clock, CLOCKS)
+        _choice("scheme", self.scheme, SCHEMES)
+        _number("dt", self.dt, lo=0.0)
+        _number("T", self.T, lo=0.0)
+        if self.T < self.dt:
+            raise ConfigError(f"T={self.T!r} must be at least dt={self.dt!r}")
+        _number("plant_step", self.plant_step, lo=0.0)
+        if self.mode != "tt":
+            _number("zeta", self.zeta, lo=0.0, hi=1.0)
+        for name in ("delay_sc", "delay_ca"):
+            _number(name, getattr(self, name), lo=0.0, closed=True)
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool):
+            raise ConfigError(f"seed must be an integer, got {self.seed!r}")
+        self._validate_plant()
+        self._validate_vectors()
+        self._validate_reference()
+
+    def _validate_plant(self) -> None:
+        kind = self.plant.get("model")
+        _choice("plant.model", kind, PLANTS)
+        defaults = {f.name: f.default for f in dataclasses.fields(type(make_model(kind, {})))}
+        defaults.pop("uncertain")
+        for key, value in self.plant.items():
+            if key == "model":
+                continue
+            if key not in defaults:
+                raise ConfigError(f"unknown plant key 'plant.{key}' for model {kind!r}{_suggest(key, defaults)}")
+            _like(f"plant.{key}", value, defaults[key])
+        model = self.model(nominal=True)
+        _, p = model.parameters(0.0)
+        g11, g12, g21, g22 = model.g_matrix(p)
+        if abs(g11 * g22 - g12 * g21) < 1e-12:
+            raise ConfigError(f"plant parameters {self.plant!r} give a singular input matrix G")
+
+    def _validate_vectors(self) -> None:
+        model = self.model(nominal=True)
+        sizes = {"c1": 3, "c2": 2, "gamma1": model.n_theta, "gamma2": model.n_p, "predictor": 5}
+        allowed = set(default_gains(self.plant["model"]))
+        for key in self.gains:
+            if key not in allowed:
+                raise ConfigError(f"unknown gain 'gains.{key}'{_suggest(key, allowed)}")
+        for name, size in sizes.items():
+            value = self.gain(name)
+            if not isinstance(value, (list, tuple)) or len(value) != size:
+                raise ConfigError(f"gains.{name} must be a list of {size} numbers, got {value!r}")
+            for i, x in enumerate(value):
+                _number(f"gains.{name}", x, lo=0.0, closed=name.startswith("gamma"), index=i)
+        _number("gains.kappa1", self.gain("kappa1"), lo=0.0, closed=True)
+        _number("gains.lipschitz", self.gain("lipschitz"), lo=0.0, closed=True)
+        if len(self.initial_pose) != 3:
+            raise ConfigError(f"initial_pose must be (x, y, heading), got {self.initial_pose!r}")
+        for i, x in enumerate(self.initial_pose):
+            _number("initial_pose", x, finite_only=True, index=i)
+        if len(self.sensor_noise) != 5:
+            raise ConfigError(f"sensor_noise must have 5 entries, got {self.sensor_noise!r}")
+        for i, x in enumerate(self.sensor_noise):
+            _number("sensor_noise", x, lo=0.0, closed=True, index=i)
+        lo, hi = (self.projection + (None, None))[:2]
+        _number("projection", lo, lo=0.0, index=0)
+        _number("projection", hi, lo=1.0, closed=True, index=1)
+        if lo > 1.0:
+            raise ConfigError(f"projection[0]={lo!r} must be at most 1 (the box must hold the nominal value)")
+
+    def _validate_reference(self) -> None:
+        kind = self.reference.get("kind")
+        _choice("reference.kind", kind, tuple(REFERENCE_KINDS))
+        cls = REFERENCE_KINDS[kind]
+        allowed = {f.name for f in dataclasses.fields(cls)} | ({"through_start"} if kind == "circle" else set())
+        for key, value in self.reference.items():
+            if key == "kind":
+                continue
+            if key not in allowed:
+                raise ConfigError(f"unknown reference key 'reference.{key}' for {kind!r}{_suggest(key, allowed)}")
+            default = True if key == "through_start" else getattr(cls, key)
+            _like(f"reference.{key}", value, default)
+
+
+_TUPLES = {"initial_pose", "projection", "sensor_noise"}
+
+
+def default_gains(plant: str) -> dict:
+    """Gains used where a scenario gives none: the section 4.5 / 5.3.3 values."""
+    if plant == "torque":
+        return {"c1": [0.4, 0.4, 4.0], "c2": [2.0, 2.0], "kappa1": 0.0, "gamma1": [10.0, 10.0],
+                "gamma2": [10.0, 10.0, 10.0, 10.0], "lipschitz": 1.0, "predictor": [2.0] * 5}
+    return {"c1": [0.8, 0.9, 1.2], "c2": [4.0, 4.0], "kappa1": 6.0, "gamma1": [1.0] * 4,
+            "gamma2": [1.0] * 3, "lipschitz": 1.0, "predictor": [2.0] * 5}
+
+
+def _choice(name: str, value: Any, allowed: tuple) -> None:
+    if value not in allowed:
+        raise ConfigError(f"{name}={value!r} is not one of {', '.join(allowed)}")
+
+
+def _number(name: str, value: Any, lo: float | None = None, hi: float | None = None, closed: bool = False,
+            finite_only: bool = False, index: int | None = None) -> None:
+    where = f"{name}[{index}]" if index is not None else name
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(f"{where} must be a finite number, got {value!r}")
+    if finite_only:
+        return
+    if hi is not None and not lo < value < hi:
+        raise ConfigError(f"{where}={value!r} must be in ({lo:g}, {hi:g})")
+    if lo is not None and (value < lo or (value == lo and not closed)):
+        raise ConfigError(f"{where}={value!r} must be {'>=' if closed else '>'} {lo:g}")
+
+
+def _like(name: str, value: Any, default: Any) -> None:
+    """Check that value has the shape of the default: a bool, a list of n finite numbers, or a number."""
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{name} must be true or false, got {value!r}")
+    elif isinstance(default, tuple):
+        if not isinstance(value, (list, tuple)) or len(value) != len(default):
+            raise ConfigError(f"{name} must be a list of {len(default)} numbers, got {value!r}")
+        for i, x in enumerate(value):
+            _number(name, x, finite_only=True, index=i)
+    else:
+        _number(name, value, finite_only=True)
+
+
+def _suggest(key: str, known) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(key, sorted(known), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""

@@ -1,0 +1,41 @@
+"""Resource and tracking figures of a run (definitions: docs/metrics.md, DESIGN.md section 5)."""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+
+def usage_pct(transmissions: int, dt: float, T: float) -> float:
+    """Channel usage (5.38): transmissions x dt / T x 100 [%]."""
+    return transmissions * dt / T * 100.0
+
+
+def ise(ex: Sequence[float], ey: Sequence[float], dt: float) -> float:
+    """Integral of (e_x^2 + e_y^2) dt over the samples [m^2 s]."""
+    return sum(x * x + y * y for x, y in zip(ex, ey)) * dt
+
+
+def max_by_half(t: Sequence[float], values: Sequence[float], T: float) -> tuple[float, float]:
+    """Maximum of |value| over samples with t < T/2 and over those with t >= T/2 (nan if empty)."""
+    first = [abs(v) for s, v in zip(t, values) if s < T / 2.0]
+    second = [abs(v) for s, v in zip(t, values) if s >= T / 2.0]
+    return (max(first) if first else math.nan), (max(second) if second else math.nan)
+
+
+def l2_norm(u: Sequence[Sequence[float]]) -> float:
+    """L2 norm of the input over the samples: sqrt(sum_k |u_k|^2)."""
+    return math.sqrt(sum(a * a for uk in u for a in uk))
+
+
+def inter_event_times(steps: Sequence[int], dt: float) -> list[float]:
+    """Times [s] between consecutive events given as step indices, multiples of dt [s]."""
+    return [(b - a) * dt for a, b in zip(steps, steps[1:])]
+
+
+def iet_stats(steps: Sequence[int], dt: float) -> tuple[float | None, float | None, float | None]:
+    """(min, mean, max) of the inter-event times [s]; None where fewer than two events."""
+    iet = inter_event_times(steps, dt)
+    if not iet:
+        return None, None, None
+    return min(iet), sum(iet) / len(iet), max(iet)

@@ -1,0 +1,104 @@
+"""PNG figures of a scenario's runs, like the thesis's (Figures 4.2-4.6, 5.4-5.9, 5.11-5.15)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from hil import metrics  # noqa: E402
+from hil.sim import RunResult  # noqa: E402
+
+
+def _name(r: RunResult) -> str:
+    d = r.descriptor
+    zeta = "" if d.mode == "tt" else f" zeta={d.zeta:g}"
+    return f"{d.label or d.mode}{zeta}"
+
+
+def _events(r: RunResult) -> list[int]:
+    return r.robot.sent if r.descriptor.mode == "sc" else r.controller.sent
+
+
+def write(results: list[RunResult], directory: str | Path, stem: str) -> list[Path]:
+    """Write the five figures for ``results`` into ``directory``; return their paths."""
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [_xy(results, out / f"{stem}-xy.png"), _errors(results, out / f"{stem}-errors.png"),
+             _controls(results, out / f"{stem}-controls.png"), _triggers(results, out / f"{stem}-triggers.png"),
+             _iet(results, out / f"{stem}-iet.png")]
+    plt.close("all")
+    return paths
+
+
+def _xy(results, path):
+    fig, ax = plt.subplots(figsize=(6, 6))
+    ref = results[0].robot.q_ref
+    ax.plot([q[0] for q in ref], [q[1] for q in ref], "k--", lw=1.5, label="reference")
+    for r in results:
+        ax.plot([q[0] for q in r.robot.q], [q[1] for q in r.robot.q], lw=1, label=_name(r))
+    ax.set(xlabel="x [m]", ylabel="y [m]", title="Trajectory in the X-Y plane", aspect="equal")
+    ax.legend(fontsize=7)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    return path
+
+
+def _errors(results, path):
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    for r in results:
+        for ax, e in zip(axes, r.robot.errors()):
+            ax.plot(r.robot.t, e, lw=1, label=_name(r))
+    for ax, lab in zip(axes, ("e_x [m]", "e_y [m]", "e_theta [rad]")):
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("t [s]")
+    axes[0].legend(fontsize=7)
+    axes[0].set_title("Tracking errors")
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    return path
+
+
+def _controls(results, path):
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for r in results:
+        style = dict(lw=1.5, color="k", alpha=0.5) if r.descriptor.mode == "tt" else dict(lw=1, drawstyle="steps-post")
+        for i, ax in enumerate(axes):
+            ax.plot(r.robot.t, [u[i] for u in r.robot.u], label=_name(r), **style)
+    velocity = results[0].descriptor.plant["model"] == "velocity"
+    labels = ("v_in [m/s]", "w_in [rad/s]") if velocity else ("tau_r [N m]", "tau_l [N m]")
+    for ax, lab in zip(axes, labels):
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("t [s]")
+    axes[0].legend(fontsize=7)
+    axes[0].set_title("Applied control signals: event-triggered (steps) and time-triggered")
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    return path
+
+
+def _triggers(results, path):
+    fig, ax = plt.subplots(figsize=(8, 0.6 * len(results) + 1.5))
+    for i, r in enumerate(results):
+        dt = r.descriptor.dt
+        ax.plot([k * dt for k in _events(r)], [i] * len(_events(r)), "|", ms=8)
+    ax.set_yticks(range(len(results)), [_name(r) for r in results], fontsize=7)
+    ax.set(xlabel="t [s]", title="Triggering instants")
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    return path
+
+
+def _iet(results, path):
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for r in results:
+        if r.descriptor.mode == "tt":
+            continue
+        dt, ev = r.descriptor.dt, _events(r)
+        ax.plot([k * dt for k in ev[1:]], metrics.inter_event_times(ev, dt), ".", ms=3, label=_name(r))
+    ax.set(xlabel="t [s]", ylabel="inter-event time [s]", title="Inter-event times")
+    if ax.lines:
+        ax.legend(fontsize=7)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    return path

@@ -1,0 +1,68 @@
+"""Tables of a scenario's runs in the thesis's layout, with the thesis's figures beside ours."""
+
+from __future__ import annotations
+
+import math
+
+from hil.scenarios import Scenario
+
+# (our key, the thesis's column label); each column is labelled by what it counts (DESIGN.md section 5)
+LAYOUTS: dict[str, list[tuple[str, str]]] = {
+    "4.1": [("control_updates", "#Control updates"), ("tx_sensor", "Robot-to-controller"),
+            ("tx_actuator", "Controller-to-robot"), ("ise", ""), ("max_err_second_half", "")],
+    "5.1": [("tx_actuator", "#Control update"), ("usage_actuator_pct", "%Channel usage"),
+            ("saving_actuator_pct", "%Saving"), ("ise", "ISE"), ("max_err_first_half", "Max Abs Err [0-T/2]"),
+            ("max_err_second_half", "Max Abs Err [T/2-T]"), ("l2_u", "L2 norm (u)")],
+    "5.3": [("control_updates", "#Control update"), ("usage_sensor_pct", "Robot-to-controller"),
+            ("usage_actuator_pct", "Controller-to-robot"), ("saving_total_pct", "Saving"),
+            ("max_err_second_half", "")],
+}
+GENERIC = [("control_updates", ""), ("tx_sensor", ""), ("tx_actuator", ""), ("usage_sensor_pct", ""),
+           ("usage_actuator_pct", ""), ("ise", ""), ("max_err_first_half", ""), ("max_err_second_half", ""),
+           ("l2_u", "")]
+EVENTS = [("iet_min", ""), ("iet_mean", ""), ("iet_max", ""), ("j_positive_steps", ""),
+          ("projection_steps", ""), ("clamped_commands", "")]
+
+
+def _cell(value) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return f"{value:.4g}" if abs(value) < 100 else f"{value:.1f}"
+    return str(value)
+
+
+def _grid(header: list[list[str]], rows: list[list[str]]) -> str:
+    widths = [max(len(r[i]) for r in header + rows) for i in range(len(header[0]))]
+    lines = ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
+             for r in header]
+    lines.append("  ".join("-" * w for w in widths))
+    lines += ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
+              for r in rows]
+    return "\n".join(lines)
+
+
+def table(scenario: Scenario, figures: list[dict]) -> str:
+    """The scenario's table (Table 4.1, 5.1 or 5.3 layout), then the event statistics."""
+    cols = LAYOUTS.get(scenario.table, GENERIC)
+    head = [["run", "mode", "zeta"] + [k for k, _ in cols],
+            ["", "", ""] + [f"T{scenario.table}: {label}" if label else "" for _, label in cols]]
+    if not any(head[1]):
+        head = head[:1]
+    rows = []
+    for spec, fig in zip(scenario.runs, figures):
+        rows.append([fig["label"] or fig["mode"], fig["mode"], _cell(fig["zeta"])] + [_cell(fig[k]) for k, _ in cols])
+        if spec.thesis:
+            rows.append(["  thesis", "", ""] + [_cell(spec.thesis.get(k)) for k, _ in cols])
+    events = [[fig["label"] or fig["mode"]] + [_cell(fig[k]) for k, _ in EVENTS] for fig in figures]
+    title = f"{scenario.name}: {scenario.title}"
+    source = f"({scenario.source})" if scenario.source else ""
+    note = ("Delays are emulated per message (netem at the receiver), not per packet. "
+            "iet: inter-event times [s]; j_positive_steps: control updates at which the error-free part "
+            "of J was already > 0; projection_steps: updates at which the projection kept G-hat in its box.")
+    return "\n".join([title, source, "", _grid(head, rows), "", _grid([["run"] + [k for k, _ in EVENTS]], events),
+                      "", note])

@@ -1,0 +1,154 @@
+"""Event-triggering conditions (thesis chapters 4 and 5).
+
+- ``LyapunovTrigger``: the controller-to-actuator condition J > 0 of (4.32) / (5.35).
+- ``TrackingErrorHoldTrigger``: the sensor-to-controller condition used by default: the measurement
+  error is taken on the tracking-error variables, e = Z(t) - Z(t_k), and checked against
+  (4.43) / (5.74) for Z1 and a (5.80)-style threshold for Z2 (docs/errata.md explains why).
+- ``StateErrorTrigger``: the sensor-to-controller conditions as printed: e = state(t) - state(t_k)
+  with (4.43) and (4.52) for the torque robot, (5.74) and (5.80) for the velocity robot.
+
+Matrix norms are spectral norms (for the diagonal gains, the largest entry); vector norms are
+Euclidean.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, NamedTuple, Sequence
+
+from hil.control.backstepping import LawOutput, TrackingErrors, lyapunov_rate_bound, tracking_errors, wrap
+from hil.references import RefSample
+
+Vec = tuple[float, ...]
+
+
+def norm(v: Sequence[float]) -> float:
+    """Euclidean norm."""
+    return math.sqrt(sum(x * x for x in v))
+
+
+class LyapunovDecision(NamedTuple):
+    """fire: J > 0; j: J; j0: the part of J without the measurement error."""
+
+    fire: bool
+    j: float
+    j0: float
+
+
+@dataclass(frozen=True)
+class LyapunovTrigger:
+    """J(e, Z1, Z2) = |e|^2 - 2 zeta (Z1^T C1 Z1 + Z2^T C2 Z2) + |Z2^T G-hat|^2   (4.32) / (5.35).
+
+    (4.32) is printed with the norm squared twice; the form of (4.31) and (5.35) is used.
+    ``j0`` is positive when the scheme would fire whatever the error (counted as j_positive_steps).
+
+    Parameters
+    ----------
+    zeta : trigger parameter in (0, 1)
+    c1, c2 : diagonals of C1, C2
+    """
+
+    zeta: float
+    c1: Vec
+    c2: Vec
+
+    def evaluate(self, e: Sequence[float], out: LawOutput) -> LyapunovDecision:
+        """Decide for the measurement error e = u - u^ET and the law's current output."""
+        j0 = out.z2g[0] ** 2 + out.z2g[1] ** 2 - 2.0 * self.zeta * lyapunov_rate_bound(out.err, self.c1, self.c2)
+        j = e[0] ** 2 + e[1] ** 2 + j0
+        return LyapunovDecision(j > 0.0, j, j0)
+
+
+class Estimates(NamedTuple):
+    """Controller-only quantities the smart sensor needs; they travel with each command message.
+
+    theta_norm: |Theta-hat|; g_norm: Frobenius norm of G-hat.
+    """
+
+    theta_norm: float = 0.0
+    g_norm: float = 0.0
+
+
+@dataclass
+class SensorTrigger:
+    """Common part of the sensor-to-controller triggers: gains and the robot-side error variables.
+
+    Parameters
+    ----------
+    zeta : trigger parameter in (0, 1)
+    c1, c2 : diagonals of C1, C2 (from the channel configuration)
+    lipschitz : L of (4.52) / (5.80)
+    """
+
+    zeta: float
+    c1: Vec
+    c2: Vec
+    lipschitz: float = 1.0
+    _held: tuple | None = field(default=None, init=False, repr=False)
+
+    def errors(self, q: Sequence[float], nu: Sequence[float], ref: RefSample) -> TrackingErrors:
+        """Z1, Z2 and alpha1 as the robot side sees them (4.36, 4.41)."""
+        return tracking_errors(q, nu, ref, self.c1)
+
+    def position_bound(self, err: TrackingErrors) -> float:
+        """Threshold (4.43) / (5.74): |C1| / (|C1| + |alpha1|) zeta |Z1|."""
+        n1 = max(self.c1)
+        return n1 / (n1 + norm(err.alpha1)) * self.zeta * norm(err.z1)
+
+    def velocity_bound(self, err: TrackingErrors, est: Estimates) -> float:
+        """Threshold (5.80): |C2| / (|C2| + |Z1| + L |Theta| |Z2| + 1) zeta |Z2|."""
+        n2, z2 = max(self.c2), norm(err.z2)
+        return n2 / (n2 + norm(err.z1) + self.lipschitz * est.theta_norm * z2 + 1.0) * self.zeta * z2
+
+
+class TrackingErrorHoldTrigger(SensorTrigger):
+    """Default smart-sensor trigger: e1 = Z1(t) - Z1(t_k) against (4.43), e2 = Z2(t) - Z2(t_k) against (5.80)."""
+
+    def fires(self, q: Sequence[float], nu: Sequence[float], ref: RefSample, est: Estimates,
+              u: Sequence[float]) -> bool:
+        """Evaluate at the current sample; on an event, hold its error variables."""
+        err = self.errors(q, nu, ref)
+        if self._held is not None:
+            z1k, z2k = self._held
+            e1 = (err.z1[0] - z1k[0], err.z1[1] - z1k[1], wrap(err.z1[2] - z1k[2]))
+            e2 = (err.z2[0] - z2k[0], err.z2[1] - z2k[1])
+            if norm(e1) <= self.position_bound(err) and norm(e2) <= self.velocity_bound(err, est):
+                return False
+        self._held = (err.z1, err.z2)
+        return True
+
+
+@dataclass
+class StateErrorTrigger(SensorTrigger):
+    """Literal smart-sensor trigger: e_q = q(t) - q(t_k) with (4.43)/(5.74), e_nu = nu(t) - nu(t_k)
+    with (4.52) when ``phi`` (the torque robot's regressor) is given, else with (5.80).
+
+    gamma of (4.51) uses the controller's estimates for the unknown bounds G* and Theta*:
+    gamma = 2 |G-hat| |u| + |Theta-hat| (|phi(nu_k)| + |phi(nu)|)  (docs/errata.md).
+    """
+
+    phi: Callable | None = None
+
+    def fires(self, q: Sequence[float], nu: Sequence[float], ref: RefSample, est: Estimates,
+              u: Sequence[float]) -> bool:
+        """Evaluate at the current sample; on an event, hold the sampled state."""
+        err = self.errors(q, nu, ref)
+        if self._held is not None:
+            qk, nuk = self._held
+            eq = (q[0] - qk[0], q[1] - qk[1], wrap(q[2] - qk[2]))
+            enu = (nu[0] - nuk[0], nu[1] - nuk[1])
+            bound = self._gamma_bound(err, est, nu, nuk, u) if self.phi else self.velocity_bound(err, est)
+            if norm(eq) <= self.position_bound(err) and norm(enu) <= bound:
+                return False
+        self._held = (tuple(q), tuple(nu))
+        return True
+
+    def _gamma_bound(self, err: TrackingErrors, est: Estimates, nu, nuk, u) -> float:
+        """Threshold (4.52): |C2| zeta |Z2|^2 / ((|C2| + |Z1| + L |Theta| |Z2| + 1) |Z2| + gamma)."""
+        n2, z2 = max(self.c2), norm(err.z2)
+        phi_now = norm([x for row in self.phi(nu[0], nu[1]) for x in row])
+        phi_k = norm([x for row in self.phi(nuk[0], nuk[1]) for x in row])
+        gamma = 2.0 * est.g_norm * norm(u) + est.theta_norm * (phi_k + phi_now)
+        den = (n2 + norm(err.z1) + self.lipschitz * est.theta_norm * z2 + 1.0) * z2 + gamma
+        return n2 * self.zeta * z2 * z2 / den if den > 0.0 else 0.0

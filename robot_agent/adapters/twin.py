@@ -1,0 +1,51 @@
+"""The in-process twin: the scenario's plant model integrated with RK4, behind the adapter interface."""
+
+from __future__ import annotations
+
+import math
+import random
+from typing import Sequence
+
+from hil.models import RobotModel, rk4
+from robot_agent.adapters.base import RobotAdapter, Vec
+
+
+class TwinAdapter(RobotAdapter):
+    """Simulated robot.
+
+    Parameters
+    ----------
+    model : plant model (hil.models), with its true parameters
+    pose : initial (x [m], y [m], theta [rad]); the robot starts at rest
+    plant_step : largest RK4 step [s]; the integration is independent of the control period
+    noise : standard deviations of the measurement noise on (x, y, theta, v, w)
+    seed : seed of the noise
+    """
+
+    def __init__(self, model: RobotModel, pose: Sequence[float], plant_step: float = 0.005,
+                 noise: Sequence[float] = (0.0,) * 5, seed: int = 0):
+        self.model = model
+        self.x: Vec = (float(pose[0]), float(pose[1]), float(pose[2]), 0.0, 0.0)
+        self.t = 0.0
+        self.u: Vec = (0.0, 0.0)
+        self.plant_step = plant_step
+        self.noise = tuple(noise)
+        self._rng = random.Random(seed)
+
+    def read(self) -> tuple[Vec, Vec]:
+        x = self.x
+        if any(self.noise):
+            x = tuple(a + self._rng.gauss(0.0, s) if s else a for a, s in zip(x, self.noise))
+        return x[:3], x[3:]
+
+    def command(self, u: Sequence[float]) -> None:
+        lim = self.limits()
+        self.u = tuple(max(-m, min(m, float(c))) for c, m in zip(u, lim))
+
+    def limits(self) -> tuple[float, float]:
+        return self.model.limits()
+
+    def advance(self, dt: float) -> None:
+        n = max(1, math.ceil(dt / self.plant_step - 1e-9))
+        self.x = rk4(self.model.rhs, self.t, self.x, self.u, dt, n)
+        self.t += dt

@@ -1,0 +1,118 @@
+"""The robot agent's logic, independent of the transport and the clock.
+
+Each step k (t = k dt) has two phases, so that a command computed from the sample at t and
+delivered without delay acts over [t, t + dt], as in a sampled-data loop:
+
+1. ``sample(k)``: read the robot, decide whether to send (every sample in ``tt``/``ca``, the
+   smart sensor's events in ``sc``), publish the state message;
+2. ``actuate(k)``: take the commands due by t (by sequence number), hold the newest valid one,
+   clamp it to the robot's limits, apply it, and let the step's time pass.
+
+A malformed command (non-finite, wrong shape, stale sequence number) is dropped and counted,
+and never reaches the robot.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+
+from hil import keys
+from hil.control.backstepping import wrap
+from hil.descriptor import RunDescriptor
+from hil.messages import CommandMsg, StateMsg
+from hil.references import make_reference
+from hil.transport import Transport
+from robot_agent.adapters.base import RobotAdapter
+from robot_agent.smart_sensor import SmartSensor
+
+
+@dataclass
+class RobotTrace:
+    """What the robot side saw, one entry per sample: time [s], pose, reference pose, applied input."""
+
+    t: list = field(default_factory=list)
+    q: list = field(default_factory=list)
+    q_ref: list = field(default_factory=list)
+    u: list = field(default_factory=list)
+    sent: list = field(default_factory=list)  # step indices k of the state messages sent
+
+    def errors(self) -> tuple[list, list, list]:
+        """(e_x [m], e_y [m], e_theta [rad], wrapped) per sample."""
+        ex = [q[0] - r[0] for q, r in zip(self.q, self.q_ref)]
+        ey = [q[1] - r[1] for q, r in zip(self.q, self.q_ref)]
+        eth = [wrap(q[2] - r[2]) for q, r in zip(self.q, self.q_ref)]
+        return ex, ey, eth
+
+
+class RobotAgent:
+    """Robot-side logic: sampling, smart sensor, hold-last-command, clamping.
+
+    Parameters
+    ----------
+    desc : the run descriptor received from the controller
+    adapter : the robot (twin or hardware)
+    transport : publishes states, polls commands
+    robot_id : the namespace of this robot's keys
+    """
+
+    def __init__(self, desc: RunDescriptor, adapter: RobotAdapter, transport: Transport, robot_id: str = "r1"):
+        self.desc = desc
+        self.adapter = adapter
+        self.transport = transport
+        self.state_key, self.cmd_key = keys.state(robot_id), keys.cmd(robot_id)
+        self.sensor = SmartSensor(desc) if desc.mode == "sc" else None
+        self.reference = make_reference(desc.reference, desc.initial_pose)
+        self.held: CommandMsg | None = None
+        self.u: tuple[float, float] = (0.0, 0.0)  # the input held at the robot, clamped
+        self.seq = 0
+        self.dropped: Counter = Counter()
+        self.clamped = 0
+        self.trace = RobotTrace()
+
+    def sample(self, k: int) -> None:
+        """Phase 1 of step k: sample, and publish the state if this sample is to be sent."""
+        t = k * self.desc.dt
+        q, nu = self.adapter.read()
+        self.trace.t.append(t)
+        self.trace.q.append(q)
+        self.trace.q_ref.append(self.reference.sample(t).q)
+        if self.sensor is None or self.sensor.should_send(t, q, nu, self.held):
+            self.transport.publish(self.state_key, StateMsg(self.seq, t, q, nu), t)
+            self.seq += 1
+            self.trace.sent.append(k)
+
+    def actuate(self, k: int) -> None:
+        """Phase 2 of step k: apply the newest valid command due by t, then let dt pass."""
+        t = k * self.desc.dt
+        for msg in self.transport.poll(self.cmd_key, t):
+            reason = self._invalid(msg)
+            if reason:
+                self.dropped[reason] += 1
+                continue
+            self.held = msg
+            self.u = self._clamp(msg.u)
+            self.adapter.command(self.u)
+        self.trace.u.append(self.u)
+        self.adapter.advance(self.desc.dt)
+
+    def _invalid(self, msg) -> str | None:
+        if not isinstance(msg, CommandMsg):
+            return "not a command"
+        if len(msg.u) != 2 or not all(isinstance(x, (int, float)) and math.isfinite(x) for x in msg.u):
+            return "non-finite or misshapen input"
+        if self.held is not None and msg.seq <= self.held.seq:
+            return "stale sequence number"
+        return None
+
+    def _clamp(self, u) -> tuple[float, float]:
+        lim = self.adapter.limits()
+        out = tuple(max(-m, min(m, float(x))) for x, m in zip(u, lim))
+        if out != tuple(u):
+            self.clamped += 1
+        return out
+
+    def counters(self) -> dict:
+        """Counters for the run's figures."""
+        return {"tx_sensor": len(self.trace.sent), "clamped": self.clamped, "dropped": dict(self.dropped)}

@@ -1,0 +1,38 @@
+"""The smart sensor: the sensor-to-controller trigger, evaluated on the robot side.
+
+It sees only what the robot side has (DESIGN.md section 3): the sample, the reference and the
+gains from the channel configuration, and the controller-only quantities (|Theta-hat|, |G-hat|)
+and the held command from the last command message.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+from hil.descriptor import RunDescriptor
+from hil.messages import CommandMsg
+from hil.references import make_reference
+from hil.triggers import Estimates, StateErrorTrigger, TrackingErrorHoldTrigger
+
+
+class SmartSensor:
+    """Decides, at each sample, whether to send it (``sc`` mode).
+
+    ``sensor_trigger = "hold"``: tracking-error hold with (4.43) and (5.80);
+    ``"literal"``: state error with (4.43)+(4.52) (torque robot) or (5.74)+(5.80) (velocity robot).
+    """
+
+    def __init__(self, desc: RunDescriptor):
+        self.reference = make_reference(desc.reference, desc.initial_pose)
+        args = (desc.zeta, tuple(desc.gain("c1")), tuple(desc.gain("c2")), desc.gain("lipschitz"))
+        if desc.sensor_trigger == "hold":
+            self.trigger = TrackingErrorHoldTrigger(*args)
+        else:
+            phi = desc.model(nominal=True).phi if desc.plant["model"] == "torque" else None
+            self.trigger = StateErrorTrigger(*args, phi=phi)
+
+    def should_send(self, t: float, q: Sequence[float], nu: Sequence[float], held: CommandMsg | None) -> bool:
+        """True if the sample (q, nu) taken at t [s] is an event."""
+        est = Estimates(held.theta_norm, held.g_norm) if held else Estimates()
+        u = held.u if held else (0.0, 0.0)
+        return self.trigger.fires(q, nu, self.reference.sample(t), est, u)

@@ -1,0 +1,63 @@
+import json
+import subprocess
+import sys
+
+import pytest
+
+from hil.cli import main
+
+
+def _hil(*args):
+    return subprocess.run([sys.executable, "-m", "hil.cli", *args], capture_output=True, text=True, timeout=120)
+
+
+def test_sim_json_has_the_documented_keys():
+    r = _hil("sim", "ch4-circle", "--mode", "ca", "--set", "T=4", "--json")
+    assert r.returncode == 0, r.stderr
+    runs = json.loads(r.stdout)["runs"]
+    keys = {"scenario", "mode", "zeta", "uncertainty", "compensation", "T", "dt", "control_updates", "tx_sensor",
+            "tx_actuator", "usage_sensor_pct", "usage_actuator_pct", "ise", "max_err_first_half",
+            "max_err_second_half", "l2_u", "iet_min", "iet_mean", "iet_max", "j_positive_steps", "thesis"}
+    assert [r["mode"] for r in runs] == ["tt", "tt", "ca", "ca"]
+    for run in runs:
+        assert keys <= set(run)
+        assert run["T"] == 4 and run["control_updates"] == 200
+    assert runs[0]["zeta"] is None and runs[2]["zeta"] == 0.8
+
+
+def test_sim_prints_the_table_with_thesis_figures():
+    r = _hil("sim", "ch5-lemniscate", "--zeta", "0.8", "--set", "T=6")
+    assert r.returncode == 0, r.stderr
+    assert "T5.1: #Control update" in r.stdout and "thesis" in r.stdout and "271" in r.stdout
+
+
+@pytest.mark.parametrize("args, message", [
+    (["sim", "ch4-circle", "--zeta", "1.2"], "zeta '1.2' must be in (0, 1)"),
+    (["sim", "ch4-circle", "--zeta", "0"], "zeta '0' must be in (0, 1)"),
+    (["sim", "ch4-circle", "--set", "dt=0"], "dt=0 must be > 0"),
+    (["sim", "ch4-circle", "--set", "dt=-0.01"], "dt=-0.01 must be > 0"),
+    (["sim", "nosuch"], "unknown scenario 'nosuch'"),
+    (["sim", "ch4-circle", "--set", "colour=3"], "unknown run key 'colour'"),
+    (["sim", "ch4-circle", "--set", "T"], "'T' is not of the form key=value"),
+    (["sim", "ch4-circle", "--delay-ca", "-1"], "'-1' must be a finite number of seconds"),
+    (["sim", "ch4-circle", "--mode", "xx"], "invalid choice: 'xx'"),
+])
+def test_bad_input_exits_2_names_the_value_and_writes_nothing(tmp_path, capsys, args, message):
+    plots = tmp_path / "plots"
+    with pytest.raises(SystemExit) as exc:
+        raise SystemExit(main([*args, "--plots", str(plots)]))
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not plots.exists()
+
+
+def test_plots_are_written(tmp_path):
+    assert main(["sim", "ch5-predictor-circle", "--set", "T=3", "--plots", str(tmp_path)]) == 0
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == [f"ch5-predictor-circle-{k}.png" for k in ("controls", "errors", "iet", "triggers", "xy")]
+    assert all(p.stat().st_size > 5000 for p in tmp_path.iterdir())
+
+
+def test_scenarios_lists_the_shipped_ones():
+    r = _hil("scenarios", "--json")
+    assert {s["name"] for s in json.loads(r.stdout)} >= {"ch4-circle", "ch5-lemniscate", "ch5-predictor-circle"}

@@ -1,0 +1,90 @@
+import math
+
+import pytest
+
+from hil import scenarios
+from hil.descriptor import ConfigError, RunDescriptor
+
+
+@pytest.mark.parametrize("name", scenarios.available())
+def test_shipped_scenarios_load_and_include_a_time_triggered_baseline(name):
+    sc = scenarios.load(name)
+    assert any(s.descriptor.mode == "tt" for s in sc.runs)
+    assert all(s.descriptor.scenario == name for s in sc.runs)
+
+
+def test_headings_are_read_in_degrees():
+    sc = scenarios.load("ch4-circle")
+    assert sc.runs[0].descriptor.initial_pose == pytest.approx((0.0, 1.1, math.radians(10.0)))
+
+
+def test_mode_keeps_that_mode_and_the_baseline():
+    modes = [s.descriptor.mode for s in scenarios.load("ch4-circle", mode="sc").runs]
+    assert set(modes) == {"tt", "sc"} and modes.count("sc") == 2
+
+
+def test_zetas_replace_the_trigger_parameter_and_keep_matching_thesis_figures():
+    sc = scenarios.load("ch5-lemniscate", zetas=[0.6, 0.7])
+    et = [s for s in sc.runs if s.descriptor.mode == "ca"]
+    assert [s.descriptor.zeta for s in et] == [0.6, 0.7]
+    assert et[0].thesis["tx_actuator"] == 726 and et[1].thesis == {}
+
+
+def test_overrides_reach_nested_keys():
+    sc = scenarios.load("ch5-lemniscate", [("T", 5.0), ("gains.c2", [3.0, 3.0]), ("plant.v_max", 1.0)])
+    d = sc.runs[0].descriptor
+    assert d.T == 5.0 and d.gain("c2") == [3.0, 3.0] and d.model().v_max == 1.0
+
+
+def _write(tmp_path, text):
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    return str(p)
+
+
+GOOD = """
+name = "mine"
+[defaults]
+T = 2.0
+[defaults.plant]
+model = "velocity"
+[[runs]]
+mode = "tt"
+"""
+
+
+def test_a_user_file_loads(tmp_path):
+    sc = scenarios.load(_write(tmp_path, GOOD))
+    assert sc.name == "mine" and sc.runs[0].descriptor.steps == 100
+
+
+@pytest.mark.parametrize("text, message", [
+    (GOOD.replace("T = 2.0", "Tt = 2.0"), "unknown run key 'Tt' (did you mean 'T'?)"),
+    (GOOD.replace("T = 2.0", "dt = 0.0"), "dt=0.0 must be > 0"),
+    (GOOD.replace('mode = "tt"', 'mode = "ca"\nzeta = 1.5'), "zeta=1.5 must be in (0, 1)"),
+    (GOOD.replace('model = "velocity"', 'model = "velocity"\nmass = 3'), "unknown plant key 'plant.mass'"),
+    (GOOD.replace("[[runs]]", "[defaults.gains]\nc1 = [1, 2]\n[[runs]]"), "gains.c1 must be a list of 3 numbers"),
+    (GOOD.replace("[[runs]]", "[defaults.reference]\nkind = \"spiral\"\n[[runs]]"), "reference.kind='spiral'"),
+    (GOOD.replace("name =", "nmae ="), "unknown scenario key 'nmae' (did you mean 'name'?)"),
+    (GOOD.replace("T = 2.0", "T = [2.0"), "is not valid TOML"),
+    (GOOD.replace('mode = "tt"', 'mode = "tt"\nthesis = { ise_ = 1 }'), "unknown figure 'ise_'"),
+    (GOOD.replace("T = 2.0", "delay_ca = -0.1"), "delay_ca=-0.1 must be >= 0"),
+])
+def test_scenario_errors_name_the_offending_value(tmp_path, text, message):
+    with pytest.raises(ConfigError) as exc:
+        scenarios.load(_write(tmp_path, text))
+    assert message in str(exc.value)
+
+
+def test_unknown_scenario_and_unknown_set_key():
+    with pytest.raises(ConfigError, match="unknown scenario 'ch5-lemniscat'.*did you mean 'ch5-lemniscate'"):
+        scenarios.load("ch5-lemniscat")
+    with pytest.raises(ConfigError, match="unknown run key 'zetta'"):
+        scenarios.load("ch4-circle", [("zetta", 0.5)])
+    with pytest.raises(ConfigError, match="unknown gain 'gains.c3'"):
+        scenarios.load("ch4-circle", [("gains.c3", [1, 1])])
+
+
+def test_descriptor_round_trips_through_plain_data():
+    d = scenarios.load("ch5-predictor-circle").runs[1].descriptor
+    assert RunDescriptor.from_dict(d.to_dict()) == d

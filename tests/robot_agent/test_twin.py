@@ -1,0 +1,62 @@
+import math
+
+from hil import keys, scenarios
+from hil.messages import CommandMsg
+from hil.models import TorqueRobot, VelocityRobot
+from hil.transport import InMemoryTransport
+from netem import Channel
+from robot_agent.adapters import TwinAdapter, check_adapter
+from robot_agent.agent import RobotAgent
+
+
+def test_twins_pass_the_adapter_checker():
+    check_adapter(TwinAdapter(VelocityRobot(), (0.0, 0.0, 0.0)))
+    check_adapter(TwinAdapter(TorqueRobot(), (1.0, 2.0, 0.5)))
+
+
+def test_twin_clamps_to_its_limits():
+    twin = TwinAdapter(VelocityRobot(v_max=0.5, w_max=1.0), (0.0, 0.0, 0.0))
+    twin.command((3.0, -7.0))
+    assert twin.u == (0.5, -1.0)
+
+
+def test_twin_integration_does_not_depend_on_the_control_period():
+    a, b = (TwinAdapter(VelocityRobot(), (0.0, 0.0, 0.0), plant_step=0.005) for _ in range(2))
+    a.command((0.4, 0.3))
+    b.command((0.4, 0.3))
+    for _ in range(100):
+        a.advance(0.02)
+    for _ in range(40):
+        b.advance(0.05)
+    assert all(math.isclose(x, y, abs_tol=1e-9) for x, y in zip(a.x, b.x))
+
+
+def _agent():
+    desc = scenarios.load("ch5-lemniscate", [("T", 1.0)]).runs[0].descriptor
+    transport = InMemoryTransport({keys.state("r1"): Channel(), keys.cmd("r1"): Channel()})
+    twin = TwinAdapter(desc.model(), desc.initial_pose)
+    return RobotAgent(desc, twin, transport), transport, twin
+
+
+class _Junk:
+    """Not a command message, but it has a sequence number."""
+
+    seq = 99
+
+
+def test_a_bad_command_is_dropped_counted_and_never_reaches_the_robot():
+    agent, transport, twin = _agent()
+    for msg in (CommandMsg(0, 0.0, (0.2, 0.1), 1.0, 1.0), CommandMsg(1, 0.0, (math.nan, 0.0), 1.0, 1.0),
+                CommandMsg(2, 0.0, (math.inf,), 1.0, 1.0), CommandMsg(0, 0.0, (0.9, 0.9), 1.0, 1.0), _Junk()):
+        transport.publish(keys.cmd("r1"), msg, 0.0)
+    agent.actuate(0)
+    assert twin.u == (0.2, 0.1)
+    assert agent.dropped == {"non-finite or misshapen input": 2, "stale sequence number": 1, "not a command": 1}
+
+
+def test_commands_beyond_the_limits_are_clamped_and_counted():
+    agent, transport, twin = _agent()
+    transport.publish(keys.cmd("r1"), CommandMsg(0, 0.0, (10.0, -10.0), 1.0, 1.0), 0.0)
+    agent.actuate(0)
+    lim = twin.limits()
+    assert twin.u == (lim[0], -lim[1]) and agent.clamped == 1
