@@ -15,10 +15,11 @@ Euler at dt in ``tt``/``ca``, the exact integral of the held signals (4.50) in `
 from __future__ import annotations
 
 import math
-from collections import deque
+from collections import Counter, deque
 from dataclasses import dataclass, field
 
-from hil import keys
+from hil import keys, messages
+from hil.clock import at_or_before
 from hil.compensator import AuxiliaryCompensator
 from hil.control.backstepping import AdaptiveBackstepping, Gains, LawOutput
 from hil.descriptor import RunDescriptor
@@ -28,16 +29,11 @@ from hil.references import make_reference
 from hil.transport import Transport
 from hil.triggers import LyapunovTrigger, norm
 
-EPS = 1e-9
-
-
 @dataclass
 class ControllerTrace:
-    """Per control update: time [s], the computed u, the u^ET held after the decision; sent: step indices."""
+    """Times of the control updates [s] and step indices of the commands sent."""
 
     t: list = field(default_factory=list)
-    u: list = field(default_factory=list)
-    u_et: list = field(default_factory=list)
     sent: list = field(default_factory=list)
 
 
@@ -66,11 +62,13 @@ class ControllerAgent:
         self.compensator = AuxiliaryCompensator(self.gains.kappa1) if desc.compensation == "eta" else None
         self.predictor = (StatePredictor(model, tuple(desc.gain("predictor")), desc.delay_ca)
                           if desc.compensation == "predictor" else None)
-        self.tau = desc.delay_ca if desc.compensation != "none" else 0.0  # the delay the controller models
+        # the actuator delay the controller models: the plant receives u^ET(t - modelled_delay)
+        self.modelled_delay = desc.delay_ca if desc.compensation != "none" else 0.0
         self.latest: StateMsg | None = None
         self.u_et: tuple[float, float] = (0.0, 0.0)
         self.history: deque = deque([(-math.inf, (0.0, 0.0))])  # (send time, u^ET)
         self.seq = 0
+        self.dropped: Counter = Counter()
         self.control_updates = 0
         self.j_positive_steps = 0
         self._previous: tuple | None = None  # (output, nu, u at the plant, t) of the last update
@@ -79,8 +77,15 @@ class ControllerAgent:
     def step(self, k: int) -> None:
         """Step k: receive, maybe compute and send, advance the compensator or predictor."""
         t = k * self.desc.dt
-        fresh = [m for m in self.transport.poll(self.state_key, t)
-                 if self.latest is None or m.seq > self.latest.seq]
+        fresh = []
+        for m in self.transport.poll(self.state_key, t):
+            reason = messages.problem(m, StateMsg)
+            if reason is None and self.latest is not None and m.seq <= self.latest.seq:
+                reason = "stale sequence number"
+            if reason:
+                self.dropped[reason] += 1
+            else:
+                fresh.append(m)
         if fresh:
             if self.predictor:
                 for m in fresh:
@@ -89,13 +94,17 @@ class ControllerAgent:
             self._update(k, t)
         if self.compensator and self.latest:
             self.compensator.step(self.desc.dt, self.latest.q[2], self.law.g_hat(), self.u_et,
-                                  self.u_at(t - self.tau))
+                                  self.held_at(t - self.modelled_delay))
         if self.predictor:
             self.predictor.step(t, self.desc.dt, self.u_et)
 
-    def u_at(self, when: float) -> tuple[float, float]:
-        """The command u^ET held at time ``when`` [s] (zero before the first)."""
-        while len(self.history) > 1 and self.history[1][0] <= when + EPS:
+    def held_at(self, when: float) -> tuple[float, float]:
+        """The command u^ET held at time ``when`` [s] (zero before the first).
+
+        Queries come at non-decreasing times (t - modelled_delay, step after step); entries older
+        than the one held at ``when`` are discarded.
+        """
+        while len(self.history) > 1 and at_or_before(self.history[1][0], when):
             self.history.popleft()
         return self.history[0][1]
 
@@ -121,11 +130,9 @@ class ControllerAgent:
             if self.desc.mode == "ca":
                 send = decision.fire or not self.trace.sent
         if send:
-            self._send(k, t, out.u)
+            self._send(k, t, out)
         self.trace.t.append(t)
-        self.trace.u.append(out.u)
-        self.trace.u_et.append(self.u_et)
-        self._previous = (out, nu, self.u_at(t - self.tau), t)
+        self._previous = (out, nu, self.held_at(t - self.modelled_delay), t)
 
     def _evaluate(self, q, nu, ref) -> LawOutput:
         c = self.compensator
@@ -133,11 +140,10 @@ class ControllerAgent:
             return self.law.control(q, nu, ref)
         return self.law.control(q, nu, ref, c.eta1, c.eta2, c.eta1_dot(q[2]))
 
-    def _send(self, k: int, t: float, u: tuple[float, float]) -> None:
-        self.u_et = u
+    def _send(self, k: int, t: float, out: LawOutput) -> None:
+        u = self.u_et = out.u
         self.history.append((t, u))
-        g = self.law.g_hat()
-        msg = CommandMsg(self.seq, t, u, norm(self.law.theta_hat), norm(g))
+        msg = CommandMsg(self.seq, t, u, norm(self.law.theta_hat), norm(self.law.g_hat()), out.err.alpha1)
         self.transport.publish(self.cmd_key, msg, t)
         self.seq += 1
         self.trace.sent.append(k)
@@ -145,4 +151,5 @@ class ControllerAgent:
     def counters(self) -> dict:
         """Counters for the run's figures."""
         return {"control_updates": self.control_updates, "tx_actuator": len(self.trace.sent),
-                "j_positive_steps": self.j_positive_steps, "projection_steps": self.law.projection_steps}
+                "j_positive_steps": self.j_positive_steps, "projection_steps": self.law.projection_steps,
+                "dropped": dict(self.dropped)}

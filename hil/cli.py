@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import tomllib
 from typing import Any, Sequence
@@ -79,6 +80,13 @@ def _finite(obj):
     return obj
 
 
+def _make_directory(path: str) -> None:
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--plots {path!r}: cannot create the directory ({exc.strerror})") from None
+
+
 def cmd_scenarios(args) -> int:
     rows = []
     for name in scenarios.available():
@@ -101,8 +109,10 @@ def cmd_sim(args) -> int:
         if value is not None:
             overrides.append((key, value))
     scenario = scenarios.load(args.scenario, overrides, mode=args.mode, zetas=args.zeta)
-    if not scenario.runs:
+    if args.mode and args.mode != "tt" and not any(s.descriptor.mode == args.mode for s in scenario.runs):
         raise ConfigError(f"scenario {scenario.name!r} has no run of mode {args.mode!r}")
+    if args.plots:
+        _make_directory(args.plots)
     results = [sim.run(spec.descriptor) for spec in scenario.runs]
     figures = [r.figures for r in results]
     if args.json:

@@ -112,6 +112,8 @@ class RunDescriptor:
 
     def validate(self) -> None:
         """Check every field; raise ConfigError with the key and value at the first bad one."""
+        for f in dataclasses.fields(self):
+            _like(f.name, getattr(self, f.name), _field_default(f))
         _choice("mode", self.mode, MODES)
         _choice("compensation", self.compensation, COMPENSATIONS)
         _choice("sensor_trigger", self.sensor_trigger, SENSOR_TRIGGERS)
@@ -120,15 +122,13 @@ class RunDescriptor:
         _choice("scheme", self.scheme, SCHEMES)
         _number("dt", self.dt, lo=0.0)
         _number("T", self.T, lo=0.0)
-        if self.T < self.dt:
-            raise ConfigError(f"T={self.T!r} must be at least dt={self.dt!r}")
+        if self.T < self.dt or abs(self.T / self.dt - round(self.T / self.dt)) > 1e-9:
+            raise ConfigError(f"T={self.T!r} must be a whole number of sampling periods dt={self.dt!r}")
         _number("plant_step", self.plant_step, lo=0.0)
         if self.mode != "tt":
             _number("zeta", self.zeta, lo=0.0, hi=1.0)
         for name in ("delay_sc", "delay_ca"):
             _number(name, getattr(self, name), lo=0.0, closed=True)
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool):
-            raise ConfigError(f"seed must be an integer, got {self.seed!r}")
         self._validate_plant()
         self._validate_vectors()
         self._validate_reference()
@@ -144,6 +144,10 @@ class RunDescriptor:
             if key not in defaults:
                 raise ConfigError(f"unknown plant key 'plant.{key}' for model {kind!r}{_suggest(key, defaults)}")
             _like(f"plant.{key}", value, defaults[key])
+            if key in _POSITIVE:
+                _number(f"plant.{key}", value, lo=0.0)
+            elif key == "d":
+                _number("plant.d", value, lo=0.0, closed=True)
         model = self.model(nominal=True)
         _, p = model.parameters(0.0)
         g11, g12, g21, g22 = model.g_matrix(p)
@@ -165,15 +169,9 @@ class RunDescriptor:
                 _number(f"gains.{name}", x, lo=0.0, closed=name.startswith("gamma"), index=i)
         _number("gains.kappa1", self.gain("kappa1"), lo=0.0, closed=True)
         _number("gains.lipschitz", self.gain("lipschitz"), lo=0.0, closed=True)
-        if len(self.initial_pose) != 3:
-            raise ConfigError(f"initial_pose must be (x, y, heading), got {self.initial_pose!r}")
-        for i, x in enumerate(self.initial_pose):
-            _number("initial_pose", x, finite_only=True, index=i)
-        if len(self.sensor_noise) != 5:
-            raise ConfigError(f"sensor_noise must have 5 entries, got {self.sensor_noise!r}")
         for i, x in enumerate(self.sensor_noise):
             _number("sensor_noise", x, lo=0.0, closed=True, index=i)
-        lo, hi = (self.projection + (None, None))[:2]
+        lo, hi = self.projection
         _number("projection", lo, lo=0.0, index=0)
         _number("projection", hi, lo=1.0, closed=True, index=1)
         if lo > 1.0:
@@ -189,10 +187,16 @@ class RunDescriptor:
                 continue
             if key not in allowed:
                 raise ConfigError(f"unknown reference key 'reference.{key}' for {kind!r}{_suggest(key, allowed)}")
-            default = True if key == "through_start" else getattr(cls, key)
-            _like(f"reference.{key}", value, default)
+            _like(f"reference.{key}", value, True if key == "through_start" else getattr(cls, key))
+            if key in _POSITIVE:
+                _number(f"reference.{key}", value, lo=0.0)
+            if key == "omega" and value == 0:
+                raise ConfigError("reference.omega=0 gives a standing reference; it must be non-zero")
+        if self.reference.get("through_start") and {"centre", "phase"} & set(self.reference):
+            raise ConfigError("reference.through_start = true places the circle itself: drop centre and phase")
 
 
+_POSITIVE = {"m", "r", "b", "I", "u_max", "v_max", "w_max", "radius", "a", "speed"}
 _TUPLES = {"initial_pose", "projection", "sensor_noise"}
 
 
@@ -223,11 +227,21 @@ def _number(name: str, value: Any, lo: float | None = None, hi: float | None = N
         raise ConfigError(f"{where}={value!r} must be {'>=' if closed else '>'} {lo:g}")
 
 
+def _field_default(f: dataclasses.Field) -> Any:
+    return f.default if f.default is not dataclasses.MISSING else f.default_factory()
+
+
 def _like(name: str, value: Any, default: Any) -> None:
-    """Check that value has the shape of the default: a bool, a list of n finite numbers, or a number."""
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise ConfigError(f"{name} must be true or false, got {value!r}")
+    """Check that value has the shape of the default: bool, str, int, table, n numbers, or a number."""
+    kinds = ((bool, "true or false"), (str, "a string"), (dict, "a table"))
+    for kind, words in kinds:
+        if isinstance(default, kind):
+            if not isinstance(value, kind):
+                raise ConfigError(f"{name} must be {words}, got {value!r}")
+            return
+    if isinstance(default, int):
+        if not isinstance(value, int) or isinstance(value, bool):
+            raise ConfigError(f"{name} must be an integer, got {value!r}")
     elif isinstance(default, tuple):
         if not isinstance(value, (list, tuple)) or len(value) != len(default):
             raise ConfigError(f"{name} must be a list of {len(default)} numbers, got {value!r}")

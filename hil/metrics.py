@@ -5,10 +5,22 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
+# the figures a scenario may quote from the thesis (``thesis = {...}`` in a run)
+THESIS_FIGURES = frozenset({
+    "control_updates", "tx_sensor", "tx_actuator", "usage_sensor_pct", "usage_actuator_pct",
+    "saving_sensor_pct", "saving_actuator_pct", "saving_total_pct", "ise", "max_err_first_half",
+    "max_err_second_half", "l2_u",
+})
+
 
 def usage_pct(transmissions: int, dt: float, T: float) -> float:
     """Channel usage (5.38): transmissions x dt / T x 100 [%]."""
     return transmissions * dt / T * 100.0
+
+
+def saving_total_pct(usage_updates: float, usage_sensor: float, usage_actuator: float) -> float:
+    """Table 5.3's total saving: the mean of the savings in computation and on both channels [%]."""
+    return 100.0 - (usage_updates + usage_sensor + usage_actuator) / 3.0
 
 
 def ise(ex: Sequence[float], ey: Sequence[float], dt: float) -> float:

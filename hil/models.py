@@ -96,7 +96,7 @@ class TorqueRobot:
 
     @staticmethod
     def phi(v: float, w: float) -> tuple[Vec, Vec]:
-        """Regressor phi(nu) of (4.13), rows (2 x 2)."""
+        """Regressor phi(nu) of (4.13), rows (2 x 2), for v [m/s], w [rad/s]."""
         return (w * w, 0.0), (0.0, -v * w)
 
     @staticmethod
@@ -111,15 +111,14 @@ class TorqueRobot:
 
     @staticmethod
     def regressor(u: Sequence[float]) -> tuple[Vec, Vec]:
-        """Y(u) with G(P) u - h(P) = Y(u) P, rows (2 x 4)."""
+        """Y(u) with G(P) u - h(P) = Y(u) P, rows (2 x 4), for torques u [N m]."""
         return (u[0], u[1], 0.0, 0.0), (0.0, 0.0, u[0], u[1])
 
     def rhs(self, t: float, x: Vec, u: Sequence[float]) -> Vec:
         """x-dot of (4.14) for state x and torques u: phi(nu) Theta + G u, written out."""
         (th1, th2), (g11, g12, g21, g22) = self.parameters(t)
         v, w = x[3], x[4]
-        return (v * math.cos(x[2]), v * math.sin(x[2]), w,
-                th1 * w * w + g11 * u[0] + g12 * u[1], -th2 * v * w + g21 * u[0] + g22 * u[1])
+        return (*unicycle(x, (v, w)), th1 * w * w + g11 * u[0] + g12 * u[1], -th2 * v * w + g21 * u[0] + g22 * u[1])
 
     def limits(self) -> tuple[float, float]:
         """Input limits (|u1|, |u2|)."""
@@ -169,7 +168,7 @@ class VelocityRobot:
 
     @staticmethod
     def phi(v: float, w: float) -> tuple[Vec, Vec]:
-        """Regressor phi(nu) of (5.11), rows (2 x 4)."""
+        """Regressor phi(nu) of (5.11), rows (2 x 4), for v [m/s], w [rad/s]."""
         return (-v, w * w, 0.0, 0.0), (0.0, 0.0, -v * w, -w)
 
     @staticmethod
@@ -184,15 +183,14 @@ class VelocityRobot:
 
     @staticmethod
     def regressor(u: Sequence[float]) -> tuple[Vec, Vec]:
-        """Y(u) with G(P) u - h(P) = Y(u) P, rows (2 x 3); Y(u)^T Z2 is Psi-bar of (5.28)."""
+        """Y(u) with G(P) u - h(P) = Y(u) P, rows (2 x 3), for u [m/s, rad/s]; Y(u)^T Z2 is Psi-bar of (5.28)."""
         return (u[0], 0.0, -1.0), (0.0, u[1], 0.0)
 
     def rhs(self, t: float, x: Vec, u: Sequence[float]) -> Vec:
         """x-dot of (5.12) for state x and velocity commands u: phi(nu) Theta + G u - h, written out."""
         (th1, th2, th3, th4), (p1, p2, p3) = self.parameters(t)
         v, w = x[3], x[4]
-        return (v * math.cos(x[2]), v * math.sin(x[2]), w,
-                -th1 * v + th2 * w * w + p1 * u[0] - p3, -th3 * v * w - th4 * w + p2 * u[1])
+        return (*unicycle(x, (v, w)), -th1 * v + th2 * w * w + p1 * u[0] - p3, -th3 * v * w - th4 * w + p2 * u[1])
 
     def limits(self) -> tuple[float, float]:
         """Input limits (|v_in| [m/s], |w_in| [rad/s])."""

@@ -19,8 +19,9 @@ def _name(r: RunResult) -> str:
     return f"{d.label or d.mode}{zeta}"
 
 
-def _events(r: RunResult) -> list[int]:
-    return r.robot.sent if r.descriptor.mode == "sc" else r.controller.sent
+def _colour(i: int) -> str:
+    """The same run has the same colour in every figure."""
+    return f"C{i % 10}"
 
 
 def write(results: list[RunResult], directory: str | Path, stem: str) -> list[Path]:
@@ -36,10 +37,15 @@ def write(results: list[RunResult], directory: str | Path, stem: str) -> list[Pa
 
 def _xy(results, path):
     fig, ax = plt.subplots(figsize=(6, 6))
-    ref = results[0].robot.q_ref
-    ax.plot([q[0] for q in ref], [q[1] for q in ref], "k--", lw=1.5, label="reference")
+    references = []
     for r in results:
-        ax.plot([q[0] for q in r.robot.q], [q[1] for q in r.robot.q], lw=1, label=_name(r))
+        if r.descriptor.reference not in references:
+            references.append(r.descriptor.reference)
+            ref = r.robot.q_ref
+            ax.plot([q[0] for q in ref], [q[1] for q in ref], "k--", lw=1.5,
+                    label="reference" if len(references) == 1 else None)
+    for i, r in enumerate(results):
+        ax.plot([q[0] for q in r.robot.q], [q[1] for q in r.robot.q], lw=1, color=_colour(i), label=_name(r))
     ax.set(xlabel="x [m]", ylabel="y [m]", title="Trajectory in the X-Y plane", aspect="equal")
     ax.legend(fontsize=7)
     fig.savefig(path, dpi=110, bbox_inches="tight")
@@ -48,9 +54,9 @@ def _xy(results, path):
 
 def _errors(results, path):
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
-    for r in results:
+    for i, r in enumerate(results):
         for ax, e in zip(axes, r.robot.errors()):
-            ax.plot(r.robot.t, e, lw=1, label=_name(r))
+            ax.plot(r.robot.t, e, lw=1, color=_colour(i), label=_name(r))
     for ax, lab in zip(axes, ("e_x [m]", "e_y [m]", "e_theta [rad]")):
         ax.set_ylabel(lab)
         ax.grid(alpha=0.3)
@@ -63,10 +69,11 @@ def _errors(results, path):
 
 def _controls(results, path):
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    for r in results:
-        style = dict(lw=1.5, color="k", alpha=0.5) if r.descriptor.mode == "tt" else dict(lw=1, drawstyle="steps-post")
-        for i, ax in enumerate(axes):
-            ax.plot(r.robot.t, [u[i] for u in r.robot.u], label=_name(r), **style)
+    for i, r in sorted(enumerate(results), key=lambda ir: ir[1].descriptor.mode == "tt"):
+        tt = r.descriptor.mode == "tt"  # drawn last, dashed, so it stays visible over the steps
+        style = dict(lw=1.2, ls="--", zorder=3) if tt else dict(lw=1, drawstyle="steps-post")
+        for j, ax in enumerate(axes):
+            ax.plot(r.robot.t, [u[j] for u in r.robot.u], color=_colour(i), label=_name(r), **style)
     velocity = results[0].descriptor.plant["model"] == "velocity"
     labels = ("v_in [m/s]", "w_in [rad/s]") if velocity else ("tau_r [N m]", "tau_l [N m]")
     for ax, lab in zip(axes, labels):
@@ -82,8 +89,8 @@ def _controls(results, path):
 def _triggers(results, path):
     fig, ax = plt.subplots(figsize=(8, 0.6 * len(results) + 1.5))
     for i, r in enumerate(results):
-        dt = r.descriptor.dt
-        ax.plot([k * dt for k in _events(r)], [i] * len(_events(r)), "|", ms=8)
+        dt, events = r.descriptor.dt, r.events()
+        ax.plot([k * dt for k in events], [i] * len(events), "|", ms=8, color=_colour(i))
     ax.set_yticks(range(len(results)), [_name(r) for r in results], fontsize=7)
     ax.set(xlabel="t [s]", title="Triggering instants")
     fig.savefig(path, dpi=110, bbox_inches="tight")
@@ -92,13 +99,14 @@ def _triggers(results, path):
 
 def _iet(results, path):
     fig, ax = plt.subplots(figsize=(8, 4))
-    for r in results:
+    for i, r in enumerate(results):
         if r.descriptor.mode == "tt":
             continue
-        dt, ev = r.descriptor.dt, _events(r)
-        ax.plot([k * dt for k in ev[1:]], metrics.inter_event_times(ev, dt), ".", ms=3, label=_name(r))
+        dt, ev = r.descriptor.dt, r.events()
+        ax.plot([k * dt for k in ev[1:]], metrics.inter_event_times(ev, dt), ".", ms=3, color=_colour(i),
+                label=_name(r))
     ax.set(xlabel="t [s]", ylabel="inter-event time [s]", title="Inter-event times")
     if ax.lines:
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="upper right", framealpha=0.6)
     fig.savefig(path, dpi=110, bbox_inches="tight")
     return path

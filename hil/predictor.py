@@ -4,20 +4,24 @@
 
 x-hat(t) predicts the state the plant will have when the command sent now reaches it,
 x(t + tau_ca). A measurement sampled at robot time s is therefore compared with the prediction
-made for it, x-hat(s - tau_ca): with s = t - tau_rc this is the printed x-hat(t - tau), and taking
-s from the measurement itself (its age) keeps the correction right when the delay varies.
+made for it, x-hat(s - tau_ca): with s = t - tau_rc this is the printed x-hat(t - tau).
 
-Measurements reach the controller only on sensor events; the correction term is applied in the
-step in which a measurement arrives and is zero in between ("no news, no correction"); with a
-measurement every dt this is the forward-Euler discretisation of (5.42) (docs/errata.md).
+Measurements reach the controller only on sensor events, so the correction is applied when a
+measurement arrives, as the correction the continuous term would have made since the previous
+measurement: x-hat <- x-hat - (1 - exp(-K h)) eps, with h the time since the previous
+measurement's sample, capped at the round trip tau (so that corrections not yet visible in
+x-hat(s - tau_ca) are not made twice). With a measurement every dt this is the exponential
+discretisation of (5.42)'s correction (K dt to first order) (docs/errata.md).
 """
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Sequence
 
+from hil.clock import at_or_before
 from hil.control.backstepping import wrap
 from hil.models import RobotModel, rk4
 
@@ -42,18 +46,24 @@ class StatePredictor:
     horizon: float = 5.0
     x_hat: Vec | None = None
     _history: deque = field(default_factory=deque, repr=False)
-    _innovation: Vec | None = field(default=None, repr=False)
+    _last_sample: float = field(default=0.0, repr=False)
 
     def measure(self, t: float, sample_time: float, x: Sequence[float]) -> None:
-        """Take a measurement x = (q, nu) sampled at ``sample_time`` [s], received at t [s]."""
+        """Correct x-hat with a measurement x = (q, nu) sampled at ``sample_time`` [s], received at t [s].
+
+        t - sample_time is the measurement's age (exact in lockstep).
+        """
         if self.x_hat is None:
             self.x_hat = tuple(x)
             self._history.append((sample_time - self.tau_ca, self.x_hat))
+            self._last_sample = sample_time
             return
         past = self._prediction_at(sample_time - self.tau_ca)
         eps = [p - m for p, m in zip(past, x)]
         eps[2] = wrap(eps[2])
-        self._innovation = tuple(eps)
+        h = min(sample_time - self._last_sample, (t - sample_time) + self.tau_ca)
+        self._last_sample = sample_time
+        self.x_hat = tuple(a - (1.0 - math.exp(-k * h)) * e for a, k, e in zip(self.x_hat, self.gains, eps))
 
     def step(self, t: float, dt: float, u: Sequence[float]) -> None:
         """Record x-hat(t), then advance it over dt [s] with the command u sent at t."""
@@ -62,16 +72,12 @@ class StatePredictor:
         self._history.append((t, self.x_hat))
         while self._history and self._history[0][0] < t - self.horizon:
             self._history.popleft()
-        x = rk4(self.model.rhs, t, self.x_hat, u, dt)
-        if self._innovation is not None:
-            x = tuple(a - dt * k * e for a, k, e in zip(x, self.gains, self._innovation))
-            self._innovation = None
-        self.x_hat = x
+        self.x_hat = rk4(self.model.rhs, t, self.x_hat, u, dt)
 
     def _prediction_at(self, when: float) -> Vec:
         best = self._history[0][1]
         for t, x in self._history:
-            if t > when + 1e-9:
+            if not at_or_before(t, when):
                 break
             best = x
         return best

@@ -29,6 +29,15 @@ class RunResult:
     robot: RobotTrace
     controller: ControllerTrace
 
+    def events(self) -> list[int]:
+        """Step indices of the scheme's events: sensor transmissions in sc, actuator ones otherwise."""
+        return event_steps(self.descriptor, self.robot, self.controller)
+
+
+def event_steps(desc: RunDescriptor, robot: RobotTrace, controller: ControllerTrace) -> list[int]:
+    """The events whose inter-event times a run reports (docs/metrics.md)."""
+    return robot.sent if desc.mode == "sc" else controller.sent
+
 
 def run(desc: RunDescriptor) -> RunResult:
     """Run one descriptor to the end with the twin in-process."""
@@ -55,8 +64,7 @@ def summarize(desc: RunDescriptor, robot: RobotAgent, controller: ControllerAgen
     pos = [(x * x + y * y) ** 0.5 for x, y in zip(ex, ey)]
     e1, e2 = metrics.max_by_half(robot.trace.t, pos, T)
     h1, h2 = metrics.max_by_half(robot.trace.t, eth, T)
-    events = robot.trace.sent if desc.mode == "sc" else controller.trace.sent
-    iet_min, iet_mean, iet_max = metrics.iet_stats(events, dt)
+    iet_min, iet_mean, iet_max = metrics.iet_stats(event_steps(desc, robot.trace, controller.trace), dt)
     usage_s = metrics.usage_pct(rc["tx_sensor"], dt, T)
     usage_a = metrics.usage_pct(cc["tx_actuator"], dt, T)
     usage_c = metrics.usage_pct(cc["control_updates"], dt, T)
@@ -68,13 +76,13 @@ def summarize(desc: RunDescriptor, robot: RobotAgent, controller: ControllerAgen
         "control_updates": cc["control_updates"], "tx_sensor": rc["tx_sensor"], "tx_actuator": cc["tx_actuator"],
         "usage_sensor_pct": usage_s, "usage_actuator_pct": usage_a,
         "saving_sensor_pct": 100.0 - usage_s, "saving_actuator_pct": 100.0 - usage_a,
-        "saving_total_pct": 100.0 - (usage_s + usage_a + usage_c) / 3.0,
+        "saving_total_pct": metrics.saving_total_pct(usage_c, usage_s, usage_a),
         "ise": metrics.ise(ex, ey, dt), "max_err_first_half": e1, "max_err_second_half": e2,
         "max_heading_err_first_half": h1, "max_heading_err_second_half": h2,
         "l2_u": metrics.l2_norm(robot.trace.u),
         "iet_min": iet_min, "iet_mean": iet_mean, "iet_max": iet_max,
         "j_positive_steps": cc["j_positive_steps"] if desc.mode != "sc" else None,
         "projection_steps": cc["projection_steps"],
-        "clamped_commands": rc["clamped"], "dropped_commands": rc["dropped"],
+        "clamped_commands": rc["clamped"], "dropped_commands": rc["dropped"], "dropped_states": cc["dropped"],
         "netem": netem,
     }

@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Callable, NamedTuple, Sequence
 
-from hil.control.backstepping import LawOutput, TrackingErrors, lyapunov_rate_bound, tracking_errors, wrap
+from hil.control.backstepping import LawOutput, error_form, wrap
 from hil.references import RefSample
 
 Vec = tuple[float, ...]
@@ -46,7 +46,7 @@ class LyapunovTrigger:
     Parameters
     ----------
     zeta : trigger parameter in (0, 1)
-    c1, c2 : diagonals of C1, C2
+    c1, c2 : diagonals of C1, C2 [1/s]
     """
 
     zeta: float
@@ -55,7 +55,7 @@ class LyapunovTrigger:
 
     def evaluate(self, e: Sequence[float], out: LawOutput) -> LyapunovDecision:
         """Decide for the measurement error e = u - u^ET and the law's current output."""
-        j0 = out.z2g[0] ** 2 + out.z2g[1] ** 2 - 2.0 * self.zeta * lyapunov_rate_bound(out.err, self.c1, self.c2)
+        j0 = out.z2g[0] ** 2 + out.z2g[1] ** 2 - 2.0 * self.zeta * error_form(out.err, self.c1, self.c2)
         j = e[0] ** 2 + e[1] ** 2 + j0
         return LyapunovDecision(j > 0.0, j, j0)
 
@@ -63,11 +63,25 @@ class LyapunovTrigger:
 class Estimates(NamedTuple):
     """Controller-only quantities the smart sensor needs; they travel with each command message.
 
-    theta_norm: |Theta-hat|; g_norm: Frobenius norm of G-hat.
+    theta_norm : |Theta-hat| (units of Theta); g_norm : Frobenius norm of G-hat (units of G);
+    alpha1 : the controller's last virtual control (4.41) / (5.72) [m/s, rad/s].
     """
 
     theta_norm: float = 0.0
     g_norm: float = 0.0
+    alpha1: tuple[float, float] = (0.0, 0.0)
+
+
+class SensorErrors(NamedTuple):
+    """The error variables as the robot side sees them.
+
+    z1 = q(t) - q_r(t) [m, m, rad] (4.36); z2 = nu(t) - alpha1 [m/s, rad/s] with the controller's
+    alpha1 from the last command; alpha1_norm = |alpha1| [m/s, rad/s mixed, Euclidean].
+    """
+
+    z1: Vec
+    z2: Vec
+    alpha1_norm: float
 
 
 @dataclass
@@ -77,8 +91,8 @@ class SensorTrigger:
     Parameters
     ----------
     zeta : trigger parameter in (0, 1)
-    c1, c2 : diagonals of C1, C2 (from the channel configuration)
-    lipschitz : L of (4.52) / (5.80)
+    c1, c2 : diagonals of C1 [1/s], C2 [1/s] (from the channel configuration)
+    lipschitz : L of (4.52) / (5.80), the Lipschitz constant of phi [1/(m/s)]
     """
 
     zeta: float
@@ -87,17 +101,20 @@ class SensorTrigger:
     lipschitz: float = 1.0
     _held: tuple | None = field(default=None, init=False, repr=False)
 
-    def errors(self, q: Sequence[float], nu: Sequence[float], ref: RefSample) -> TrackingErrors:
-        """Z1, Z2 and alpha1 as the robot side sees them (4.36, 4.41)."""
-        return tracking_errors(q, nu, ref, self.c1)
+    @staticmethod
+    def errors(q: Sequence[float], nu: Sequence[float], ref: RefSample, est: Estimates) -> SensorErrors:
+        """Z1 = q - q_r (4.36), Z2 = nu - alpha1 with the controller's alpha1 (4.36, 4.41)."""
+        z1 = (q[0] - ref.q[0], q[1] - ref.q[1], wrap(q[2] - ref.q[2]))
+        a = est.alpha1
+        return SensorErrors(z1, (nu[0] - a[0], nu[1] - a[1]), norm(a))
 
-    def position_bound(self, err: TrackingErrors) -> float:
+    def position_bound(self, err: SensorErrors) -> float:
         """Threshold (4.43) / (5.74): |C1| / (|C1| + |alpha1|) zeta |Z1|."""
         n1 = max(self.c1)
-        return n1 / (n1 + norm(err.alpha1)) * self.zeta * norm(err.z1)
+        return n1 / (n1 + err.alpha1_norm) * self.zeta * norm(err.z1)
 
-    def velocity_bound(self, err: TrackingErrors, est: Estimates) -> float:
-        """Threshold (5.80): |C2| / (|C2| + |Z1| + L |Theta| |Z2| + 1) zeta |Z2|."""
+    def velocity_bound(self, err: SensorErrors, est: Estimates) -> float:
+        """Threshold (5.80): |C2| / (|C2| + |Z1| + L |Theta-hat| |Z2| + 1) zeta |Z2|."""
         n2, z2 = max(self.c2), norm(err.z2)
         return n2 / (n2 + norm(err.z1) + self.lipschitz * est.theta_norm * z2 + 1.0) * self.zeta * z2
 
@@ -108,7 +125,7 @@ class TrackingErrorHoldTrigger(SensorTrigger):
     def fires(self, q: Sequence[float], nu: Sequence[float], ref: RefSample, est: Estimates,
               u: Sequence[float]) -> bool:
         """Evaluate at the current sample; on an event, hold its error variables."""
-        err = self.errors(q, nu, ref)
+        err = self.errors(q, nu, ref, est)
         if self._held is not None:
             z1k, z2k = self._held
             e1 = (err.z1[0] - z1k[0], err.z1[1] - z1k[1], wrap(err.z1[2] - z1k[2]))
@@ -121,31 +138,34 @@ class TrackingErrorHoldTrigger(SensorTrigger):
 
 @dataclass
 class StateErrorTrigger(SensorTrigger):
-    """Literal smart-sensor trigger: e_q = q(t) - q(t_k) with (4.43)/(5.74), e_nu = nu(t) - nu(t_k)
-    with (4.52) when ``phi`` (the torque robot's regressor) is given, else with (5.80).
+    """Literal smart-sensor trigger: e_q = q(t) - q(t_k) against (4.43) / (5.74), and
+    e_nu = nu(t) - nu(t_k) against (4.52) for the torque robot (``torque=True``; needs its
+    regressor ``phi``) or (5.80) for the velocity robot.
 
     gamma of (4.51) uses the controller's estimates for the unknown bounds G* and Theta*:
     gamma = 2 |G-hat| |u| + |Theta-hat| (|phi(nu_k)| + |phi(nu)|)  (docs/errata.md).
     """
 
+    torque: bool = False
     phi: Callable | None = None
 
     def fires(self, q: Sequence[float], nu: Sequence[float], ref: RefSample, est: Estimates,
               u: Sequence[float]) -> bool:
         """Evaluate at the current sample; on an event, hold the sampled state."""
-        err = self.errors(q, nu, ref)
+        err = self.errors(q, nu, ref, est)
         if self._held is not None:
             qk, nuk = self._held
             eq = (q[0] - qk[0], q[1] - qk[1], wrap(q[2] - qk[2]))
             enu = (nu[0] - nuk[0], nu[1] - nuk[1])
-            bound = self._gamma_bound(err, est, nu, nuk, u) if self.phi else self.velocity_bound(err, est)
+            bound = self.gamma_bound(err, est, nu, nuk, u) if self.torque else self.velocity_bound(err, est)
             if norm(eq) <= self.position_bound(err) and norm(enu) <= bound:
                 return False
         self._held = (tuple(q), tuple(nu))
         return True
 
-    def _gamma_bound(self, err: TrackingErrors, est: Estimates, nu, nuk, u) -> float:
-        """Threshold (4.52): |C2| zeta |Z2|^2 / ((|C2| + |Z1| + L |Theta| |Z2| + 1) |Z2| + gamma)."""
+    def gamma_bound(self, err: SensorErrors, est: Estimates, nu: Sequence[float], nuk: Sequence[float],
+                    u: Sequence[float]) -> float:
+        """Threshold (4.52): |C2| zeta |Z2|^2 / ((|C2| + |Z1| + L |Theta-hat| |Z2| + 1) |Z2| + gamma)."""
         n2, z2 = max(self.c2), norm(err.z2)
         phi_now = norm([x for row in self.phi(nu[0], nu[1]) for x in row])
         phi_k = norm([x for row in self.phi(nuk[0], nuk[1]) for x in row])

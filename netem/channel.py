@@ -12,7 +12,8 @@ import heapq
 from dataclasses import dataclass, field
 from typing import Any
 
-EPS = 1e-9  # [s] tolerance when comparing a delivery time with a sampling instant
+from hil.clock import at_or_before
+
 
 
 @dataclass
@@ -43,7 +44,7 @@ class Channel:
     def due(self, now: float) -> list:
         """Messages whose delivery time is at or before ``now`` [s], by sequence number."""
         out = []
-        while self._queue and self._queue[0][0] <= now + EPS:
+        while self._queue and at_or_before(self._queue[0][0], now):
             out.append(heapq.heappop(self._queue)[2])
         self.delivered += len(out)
         out.sort(key=lambda m: m.seq)

@@ -8,8 +8,8 @@ delivered without delay acts over [t, t + dt], as in a sampled-data loop:
 2. ``actuate(k)``: take the commands due by t (by sequence number), hold the newest valid one,
    clamp it to the robot's limits, apply it, and let the step's time pass.
 
-A malformed command (non-finite, wrong shape, stale sequence number) is dropped and counted,
-and never reaches the robot.
+A malformed command (wrong type or schema version, non-finite or misshapen field, stale sequence
+number) is dropped and counted by reason, and never reaches the robot.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 
-from hil import keys
+from hil import keys, messages
 from hil.control.backstepping import wrap
 from hil.descriptor import RunDescriptor
 from hil.messages import CommandMsg, StateMsg
@@ -98,13 +98,10 @@ class RobotAgent:
         self.adapter.advance(self.desc.dt)
 
     def _invalid(self, msg) -> str | None:
-        if not isinstance(msg, CommandMsg):
-            return "not a command"
-        if len(msg.u) != 2 or not all(isinstance(x, (int, float)) and math.isfinite(x) for x in msg.u):
-            return "non-finite or misshapen input"
-        if self.held is not None and msg.seq <= self.held.seq:
-            return "stale sequence number"
-        return None
+        reason = messages.problem(msg, CommandMsg)
+        if reason is None and self.held is not None and msg.seq <= self.held.seq:
+            reason = "stale sequence number"
+        return reason
 
     def _clamp(self, u) -> tuple[float, float]:
         lim = self.adapter.limits()

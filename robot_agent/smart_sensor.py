@@ -1,8 +1,8 @@
 """The smart sensor: the sensor-to-controller trigger, evaluated on the robot side.
 
 It sees only what the robot side has (DESIGN.md section 3): the sample, the reference and the
-gains from the channel configuration, and the controller-only quantities (|Theta-hat|, |G-hat|)
-and the held command from the last command message.
+gains from the channel configuration, and the controller-only quantities (|Theta-hat|, |G-hat|,
+the last virtual control alpha1) and the held command from the last command message.
 """
 
 from __future__ import annotations
@@ -28,11 +28,11 @@ class SmartSensor:
         if desc.sensor_trigger == "hold":
             self.trigger = TrackingErrorHoldTrigger(*args)
         else:
-            phi = desc.model(nominal=True).phi if desc.plant["model"] == "torque" else None
-            self.trigger = StateErrorTrigger(*args, phi=phi)
+            torque = desc.plant["model"] == "torque"
+            self.trigger = StateErrorTrigger(*args, torque=torque, phi=desc.model(nominal=True).phi)
 
     def should_send(self, t: float, q: Sequence[float], nu: Sequence[float], held: CommandMsg | None) -> bool:
         """True if the sample (q, nu) taken at t [s] is an event."""
-        est = Estimates(held.theta_norm, held.g_norm) if held else Estimates()
+        est = Estimates(held.theta_norm, held.g_norm, held.alpha1) if held else Estimates()
         u = held.u if held else (0.0, 0.0)
         return self.trigger.fires(q, nu, self.reference.sample(t), est, u)

@@ -20,7 +20,7 @@ G-hat) are listed in docs/errata.md.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple, Sequence
 
 from hil.models import RobotModel
@@ -37,7 +37,12 @@ def wrap(angle: float) -> float:
 
 
 class Gains(NamedTuple):
-    """Design parameters: C1 = diag(c1), C2 = diag(c2), kappa1 of (5.14), Gamma1, Gamma2 diagonals."""
+    """Design parameters, as diagonals.
+
+    c1 : C1 [1/s] (3); c2 : C2 [1/s] (2); kappa1 : decay rate of (5.14) [1/s];
+    gamma1, gamma2 : adaptation gains Gamma1 (n_theta), Gamma2 (n_p), in the units that make
+    Theta-hat-dot and P-hat-dot those of Theta and P per second.
+    """
 
     c1: Vec
     c2: Vec
@@ -47,7 +52,7 @@ class Gains(NamedTuple):
 
 
 class TrackingErrors(NamedTuple):
-    """Z1 [m, m, rad], Z2 [m/s, rad/s], alpha1 [m/s, rad/s], and a = C1 Z1 - q_r-dot - kappa1 eta1."""
+    """Z1 [m, m, rad], Z2 [m/s, rad/s], alpha1 [m/s, rad/s], and a = C1 Z1 - q_r-dot - kappa1 eta1 [m/s, m/s, rad/s]."""
 
     z1: Vec
     z2: Vec
@@ -102,7 +107,8 @@ def alpha1_dot(
 
 
 class LawOutput(NamedTuple):
-    """One evaluation of the control law: u, the error variables and Z2^T G-hat."""
+    """One evaluation of the control law: u (the robot's input units), the error variables, and
+    Z2^T G-hat (units of Z2 times those of G) for the trigger (4.32) / (5.35)."""
 
     u: Vec
     err: TrackingErrors
@@ -131,7 +137,7 @@ class AdaptiveBackstepping:
     feedforward: bool = True
     adaptive: bool = True
     box: tuple[float, float] = (0.5, 2.0)
-    projection_steps: int = 0
+    projection_steps: int = field(default=0, init=False)
 
     def __post_init__(self) -> None:
         self._p_nominal = tuple(self.p_hat)
@@ -197,6 +203,6 @@ class AdaptiveBackstepping:
         return acted
 
 
-def lyapunov_rate_bound(err: TrackingErrors, c1: Vec, c2: Vec) -> float:
-    """W = Z1^T C1 Z1 + Z2^T C2 Z2, the quadratic form in (4.33) / (5.34)."""
+def error_form(err: TrackingErrors, c1: Vec, c2: Vec) -> float:
+    """W = Z1^T C1 Z1 + Z2^T C2 Z2, the quadratic form of (4.33) / (5.34)."""
     return sum(c * z * z for c, z in zip(c1, err.z1)) + sum(c * z * z for c, z in zip(c2, err.z2))

@@ -16,14 +16,10 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from hil.descriptor import ConfigError, RunDescriptor, _suggest
+from hil.metrics import THESIS_FIGURES
 
 HEADER_KEYS = {"name", "title", "source", "table", "defaults", "runs"}
 NESTED = ("plant", "reference", "gains")
-METRIC_KEYS = {
-    "control_updates", "tx_sensor", "tx_actuator", "usage_sensor_pct", "usage_actuator_pct",
-    "saving_sensor_pct", "saving_actuator_pct", "saving_total_pct", "ise", "max_err_first_half",
-    "max_err_second_half", "l2_u",
-}
 
 
 @dataclass
@@ -55,7 +51,7 @@ def read(name_or_path: str) -> tuple[str, dict]:
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.exists():
         if not path.is_file():
-            raise ConfigError(f"scenario file {name_or_path!r} does not exist")
+            raise ConfigError(f"scenario file {name_or_path!r} {'is not a file' if path.exists() else 'does not exist'}")
         text, origin = path.read_text(), str(path)
     elif name_or_path in available():
         text = resources.files(__package__).joinpath(f"{name_or_path}.toml").read_text()
@@ -74,7 +70,9 @@ def load(name_or_path: str, overrides: Iterable[tuple[str, Any]] = (), mode: str
     """Load, apply ``overrides`` (dotted key, value) to every run, filter by mode, expand zetas.
 
     ``mode`` keeps the runs of that mode and the time-triggered baseline; ``zetas`` replaces
-    the trigger parameter of every event-triggered run with each of the given values.
+    the trigger parameter of every event-triggered run with each of the given values. The
+    thesis's figures are dropped from runs that an override (other than the seed) or a zeta
+    changed.
     """
     origin, data = read(name_or_path)
     for key in data:
@@ -86,9 +84,12 @@ def load(name_or_path: str, overrides: Iterable[tuple[str, Any]] = (), mode: str
         raise ConfigError(f"{origin}: a scenario needs a [defaults] table and at least one [[runs]]")
     name = data.get("name", Path(origin).stem)
     runs = [_merge(defaults, run, origin, i) for i, run in enumerate(raw_runs)]
-    for run, _ in runs:
+    overrides = list(overrides)
+    for run, thesis in runs:
         for key, value in overrides:
             _set(run, key, value)
+        if any(key != "seed" for key, _ in overrides):
+            thesis.clear()  # the thesis's figures are for the runs as the scenario defines them
     if mode is not None:
         runs = [r for r in runs if r[0].get("mode", "tt") in (mode, "tt")]
     if zetas is not None:
@@ -108,10 +109,14 @@ def _merge(defaults: dict, run: dict, origin: str, index: int) -> tuple[dict, di
     if not isinstance(run, dict):
         raise ConfigError(f"{origin}: runs[{index}] must be a table")
     merged = copy.deepcopy(defaults)
-    thesis = dict(run.get("thesis", {}))
-    for key in thesis:
-        if key not in METRIC_KEYS:
-            raise ConfigError(f"{origin}: runs[{index}].thesis: unknown figure {key!r}{_suggest(key, METRIC_KEYS)}")
+    thesis = run.get("thesis", {})
+    if not isinstance(thesis, dict):
+        raise ConfigError(f"{origin}: runs[{index}].thesis must be a table of figures, got {thesis!r}")
+    for key, value in thesis.items():
+        if key not in THESIS_FIGURES:
+            raise ConfigError(f"{origin}: runs[{index}].thesis: unknown figure {key!r}{_suggest(key, THESIS_FIGURES)}")
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{origin}: runs[{index}].thesis.{key} must be a number, got {value!r}")
     for key, value in run.items():
         if key == "thesis":
             continue
@@ -119,15 +124,15 @@ def _merge(defaults: dict, run: dict, origin: str, index: int) -> tuple[dict, di
             merged[key] = {**merged.get(key, {}), **value}
         else:
             merged[key] = copy.deepcopy(value)
-    return merged, thesis
+    return merged, dict(thesis)
 
 
 def _set(run: dict, dotted: str, value: Any) -> None:
     head, _, rest = dotted.partition(".")
     if rest:
-        if head not in NESTED and head != "initial_pose":
+        if head not in NESTED and head != "initial_pose" or not isinstance(run.setdefault(head, {}), dict):
             raise ConfigError(f"--set {dotted}: {head!r} has no sub-keys (those that do: {', '.join(NESTED)}, initial_pose)")
-        run.setdefault(head, {})[rest] = value
+        run[head][rest] = value
     else:
         run[head] = value
 

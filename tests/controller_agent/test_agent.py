@@ -55,8 +55,7 @@ def test_stale_and_duplicate_samples_are_not_used_twice():
 
 def test_held_command_lookup():
     ctrl, _, _ = _controller("ch5-lemniscate", [], "ca")
-    ctrl._send(0, 0.0, (1.0, 0.0))
-    ctrl._send(3, 0.06, (2.0, 0.0))
+    ctrl.history.extend([(0.0, (1.0, 0.0)), (0.06, (2.0, 0.0))])
     # queried at non-decreasing times, as the agent does (t - tau, step after step)
-    assert [ctrl.u_at(t) for t in (-0.01, 0.0, 0.04, 0.06, 1.0)] == [
+    assert [ctrl.held_at(t) for t in (-0.01, 0.0, 0.04, 0.06, 1.0)] == [
         (0.0, 0.0), (1.0, 0.0), (1.0, 0.0), (2.0, 0.0), (2.0, 0.0)]

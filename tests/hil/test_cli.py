@@ -25,10 +25,20 @@ def test_sim_json_has_the_documented_keys():
     assert runs[0]["zeta"] is None and runs[2]["zeta"] == 0.8
 
 
-def test_sim_prints_the_table_with_thesis_figures():
-    r = _hil("sim", "ch5-lemniscate", "--zeta", "0.8", "--set", "T=6")
-    assert r.returncode == 0, r.stderr
-    assert "T5.1: #Control update" in r.stdout and "thesis" in r.stdout and "271" in r.stdout
+def test_sim_prints_the_table_with_our_figures_beside_the_thesis():
+    table = _hil("sim", "ch5-lemniscate", "--zeta", "0.8")
+    figures = json.loads(_hil("sim", "ch5-lemniscate", "--zeta", "0.8", "--json").stdout)["runs"]
+    assert table.returncode == 0, table.stderr
+    lines = table.stdout.splitlines()
+    assert any("T5.1: #Control update" in line for line in lines)
+    ours = next(i for i, line in enumerate(lines) if line.startswith("5.3 controller-side"))
+    assert str(figures[1]["tx_actuator"]) in lines[ours].split()
+    assert lines[ours + 1].split()[:2] == ["thesis", "271"]
+
+
+def test_changed_runs_lose_the_thesis_figures():
+    runs = json.loads(_hil("sim", "ch5-lemniscate", "--zeta", "0.8", "--set", "T=6", "--json").stdout)["runs"]
+    assert all(r["thesis"] == {} for r in runs)
 
 
 @pytest.mark.parametrize("args, message", [
@@ -41,6 +51,9 @@ def test_sim_prints_the_table_with_thesis_figures():
     (["sim", "ch4-circle", "--set", "T"], "'T' is not of the form key=value"),
     (["sim", "ch4-circle", "--delay-ca", "-1"], "'-1' must be a finite number of seconds"),
     (["sim", "ch4-circle", "--mode", "xx"], "invalid choice: 'xx'"),
+    (["sim", "ch5-predictor-circle", "--mode", "ca"], "has no run of mode 'ca'"),
+    (["sim", "ch4-circle", "--set", "uncertainty=False"], "uncertainty must be true or false, got 'False'"),
+    (["sim", "/tmp"], "scenario file '/tmp' is not a file"),
 ])
 def test_bad_input_exits_2_names_the_value_and_writes_nothing(tmp_path, capsys, args, message):
     plots = tmp_path / "plots"
@@ -49,6 +62,14 @@ def test_bad_input_exits_2_names_the_value_and_writes_nothing(tmp_path, capsys, 
     assert exc.value.code == 2
     assert message in capsys.readouterr().err
     assert not plots.exists()
+
+
+def test_a_plots_path_that_cannot_be_a_directory_exits_2_before_running(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["sim", "ch4-circle", "--plots", str(blocker / "sub")]) == 2
+    err = capsys.readouterr()
+    assert "--plots" in err.err and "cannot create the directory" in err.err and err.out == ""
 
 
 def test_plots_are_written(tmp_path):

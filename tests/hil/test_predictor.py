@@ -1,3 +1,5 @@
+import math
+
 import pytest
 
 from hil.models import VelocityRobot, rk4
@@ -37,6 +39,7 @@ def test_measurement_is_matched_with_the_prediction_made_for_it():
     pred.measure(0.1, 0.0, (0.0, 0.0, 0.0, 0.0, 0.0))
     for k in range(10):
         pred.step(0.1 + 0.02 * k, 0.02, (0.0, 0.0))
-    # x-hat(0.1) was recorded at 0.1; a sample taken at s = 0.2 is matched with x-hat(0.1)
+    # x-hat(0.1) = 0 was recorded at 0.1; a sample taken at s = 0.2 is matched with it: eps = -0.05.
+    # The correction is (1 - exp(-K h)) eps with h = min(0.2 - 0.0, age 0.1 + tau_ca 0.1) = 0.2.
     pred.measure(0.3, 0.2, (0.05, 0.0, 0.0, 0.0, 0.0))
-    assert pred._innovation == pytest.approx((-0.05, 0.0, 0.0, 0.0, 0.0))
+    assert pred.x_hat == pytest.approx((0.05 * (1 - math.exp(-2.0 * 0.2)), 0.0, 0.0, 0.0, 0.0))

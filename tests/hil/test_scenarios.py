@@ -69,6 +69,22 @@ def test_a_user_file_loads(tmp_path):
     (GOOD.replace("T = 2.0", "T = [2.0"), "is not valid TOML"),
     (GOOD.replace('mode = "tt"', 'mode = "tt"\nthesis = { ise_ = 1 }'), "unknown figure 'ise_'"),
     (GOOD.replace("T = 2.0", "delay_ca = -0.1"), "delay_ca=-0.1 must be >= 0"),
+    (GOOD.replace("T = 2.0", 'uncertainty = "no"'), "uncertainty must be true or false, got 'no'"),
+    (GOOD.replace("T = 2.0", "adaptation = 0"), "adaptation must be true or false, got 0"),
+    (GOOD.replace("T = 2.0", "projection = 5"), "projection must be a list of 2 numbers, got 5"),
+    (GOOD.replace("T = 2.0", "T = 1.0\ndt = 0.07"), "T=1.0 must be a whole number of sampling periods"),
+    (GOOD.replace('mode = "tt"', 'mode = "tt"\nlabel = 3'), "label must be a string, got 3"),
+    (GOOD.replace('mode = "tt"', 'mode = "tt"\nplant = "torque"'), "plant must be a table, got 'torque'"),
+    (GOOD.replace('mode = "tt"', 'mode = "tt"\nthesis = 5'), "thesis must be a table of figures"),
+    (GOOD.replace('mode = "tt"', 'mode = "tt"\nthesis = { ise = "abc" }'), "thesis.ise must be a number"),
+    (GOOD.replace('model = "velocity"', 'model = "torque"\nm = 0'), "plant.m=0 must be > 0"),
+    (GOOD.replace('model = "velocity"', 'model = "velocity"\nv_max = -1'), "plant.v_max=-1 must be > 0"),
+    (GOOD.replace("[[runs]]", "[defaults.reference]\nkind = \"circle\"\nomega = 0\n[[runs]]"),
+     "reference.omega=0 gives a standing reference"),
+    (GOOD.replace("[[runs]]", "[defaults.reference]\nkind = \"circle\"\nradius = 0.0\n[[runs]]"),
+     "reference.radius=0.0 must be > 0"),
+    (GOOD.replace("[[runs]]", "[defaults.reference]\nkind = \"circle\"\nthrough_start = true\ncentre = [1, 1]\n[[runs]]"),
+     "through_start = true places the circle itself"),
 ])
 def test_scenario_errors_name_the_offending_value(tmp_path, text, message):
     with pytest.raises(ConfigError) as exc:

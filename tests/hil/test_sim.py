@@ -58,10 +58,11 @@ def test_predictor_circle_uses_little_and_the_predictor_helps(predictor):
     assert sc["predictor"]["max_err_second_half"] < sc["none"]["max_err_second_half"]
 
 
-def test_inter_event_times_are_never_below_dt(circle, lemniscate, predictor):
+def test_inter_event_times_are_reported_and_never_below_dt(circle, lemniscate, predictor):
     for f in circle + lemniscate + predictor:
-        assert f["iet_min"] >= f["dt"] - 1e-12
-        assert f["iet_max"] + 1e-12 >= f["iet_mean"] >= f["iet_min"] - 1e-12
+        assert f["iet_min"] is not None and f["iet_min"] >= f["dt"] - 1e-12
+        if f["mode"] != "tt":
+            assert f["iet_max"] > f["dt"]  # events are sparser than samples
 
 
 def test_the_same_seed_gives_the_same_numbers_and_another_seed_others():

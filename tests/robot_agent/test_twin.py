@@ -47,11 +47,14 @@ class _Junk:
 def test_a_bad_command_is_dropped_counted_and_never_reaches_the_robot():
     agent, transport, twin = _agent()
     for msg in (CommandMsg(0, 0.0, (0.2, 0.1), 1.0, 1.0), CommandMsg(1, 0.0, (math.nan, 0.0), 1.0, 1.0),
-                CommandMsg(2, 0.0, (math.inf,), 1.0, 1.0), CommandMsg(0, 0.0, (0.9, 0.9), 1.0, 1.0), _Junk()):
+                CommandMsg(2, 0.0, (0.1,), 1.0, 1.0), CommandMsg(3, 0.0, (0.1, 0.1), math.nan, 1.0),
+                CommandMsg(4, 0.0, (0.1, 0.1), 1.0, 1.0, version=2),
+                CommandMsg(0, 0.0, (0.9, 0.9), 1.0, 1.0), _Junk()):
         transport.publish(keys.cmd("r1"), msg, 0.0)
     agent.actuate(0)
     assert twin.u == (0.2, 0.1)
-    assert agent.dropped == {"non-finite or misshapen input": 2, "stale sequence number": 1, "not a command": 1}
+    assert agent.dropped == {"non-finite or misshapen field": 3, "schema version": 1,
+                             "stale sequence number": 1, "not a CommandMsg": 1}
 
 
 def test_commands_beyond_the_limits_are_clamped_and_counted():

@@ -49,7 +49,7 @@ def v_dot(desc, ctrl, x, eta1, eta2, t):
     z2 = nu - alpha1 + eta2
     assert np.allclose(z1, out.err.z1, atol=1e-12) and np.allclose(z2, out.err.z2, atol=1e-12)
     g_hat = np.array(model.g_matrix(ctrl.law.p_hat)).reshape(2, 2)
-    u_now, u_old = np.array(ctrl.u_et), np.array(ctrl.u_at(t - ctrl.tau))
+    u_now, u_old = np.array(ctrl.u_et), np.array(ctrl.held_at(t - ctrl.modelled_delay))
     deta1 = s @ eta2 - k1 * eta1
     deta2 = g_hat @ (u_now - u_old) if ctrl.compensator else np.zeros(2)
     dz1 = s @ nu - dqr + deta1
@@ -123,3 +123,17 @@ def test_alpha1_dot_matches_a_finite_difference_along_the_flow():
     analytic = alpha1_dot(q, nu, ref.sample(t), err, c1, deta1, k1)
     numeric = [(a - b) / (2 * h) for a, b in zip(alpha(h), alpha(-h))]
     assert analytic == pytest.approx(numeric, abs=1e-7)
+
+
+def test_projection_keeps_g_hat_in_its_box_with_the_nominal_sign_and_counts():
+    from hil.control.backstepping import AdaptiveBackstepping, Gains, LawOutput, TrackingErrors
+    from hil.models import TorqueRobot
+
+    model = TorqueRobot()
+    theta, p = model.parameters(0.0)  # G = [[1, 1], [1, -1]]
+    law = AdaptiveBackstepping(model, Gains((1, 1, 1), (1, 1), 0.0, (0.0, 0.0), (1.0,) * 4), theta, p)
+    out = LawOutput((0.0, 0.0), TrackingErrors((0, 0, 0), (1.0, -1.0), (0, 0), (0, 0, 0)), (0, 0))
+    law.adapt(out, (0.0, 0.0), (0.3, 0.0), 1.0)  # P-hat += (Z21 u1, Z21 u2, Z22 u1, Z22 u2) = (0.3, 0, -0.3, 0)
+    assert law.p_hat == pytest.approx((1.3, 1.0, 0.7, -1.0)) and law.projection_steps == 0
+    law.adapt(out, (0.0, 0.0), (3.0, 0.0), 1.0)  # (4.3, 1, -2.3, -1) -> g11 capped at 2, g21 floored at 0.5
+    assert law.p_hat == pytest.approx((2.0, 1.0, 0.5, -1.0)) and law.projection_steps == 1
