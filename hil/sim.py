@@ -45,7 +45,8 @@ def run(desc: RunDescriptor) -> RunResult:
     channels = {sc: Channel(desc.delay_sc), ca: Channel(desc.delay_ca)}
     transport = InMemoryTransport(channels)
     adapter = TwinAdapter(desc.model(), desc.initial_pose, desc.plant_step, desc.sensor_noise, desc.seed)
-    robot = RobotAgent(desc, adapter, transport, ROBOT_ID)
+    # the robot agent gets the descriptor as plain data, as it would over the network
+    robot = RobotAgent(RunDescriptor.from_dict(desc.to_dict()), adapter, transport, ROBOT_ID)
     controller = ControllerAgent(desc, transport, ROBOT_ID)
     for k in range(desc.steps):
         robot.sample(k)

@@ -30,3 +30,10 @@ def test_inter_event_times_are_multiples_of_dt():
     assert metrics.inter_event_times([0, 1, 4, 10], 0.02) == pytest.approx([0.02, 0.06, 0.12])
     assert metrics.iet_stats([0, 1, 4, 10], 0.02) == pytest.approx((0.02, 0.2 / 3, 0.12))
     assert metrics.iet_stats([3], 0.02) == (None, None, None)
+
+
+def test_saving_total_is_the_mean_of_the_three_savings():
+    # Table 5.3: 230 updates and transmissions of 1500 on both channels -> 15.33 % usage each, 84.67 % saving
+    u = metrics.usage_pct(230, 0.02, 30.0)
+    assert metrics.saving_total_pct(u, u, u) == pytest.approx(100 - 230 / 15)
+    assert metrics.saving_total_pct(100.0, 100.0, 10.0) == pytest.approx(30.0)
