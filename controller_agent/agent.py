@@ -74,11 +74,12 @@ class ControllerAgent:
         self._previous: tuple | None = None  # (output, nu, u at the plant, t) of the last update
         self.trace = ControllerTrace()
 
-    def step(self, k: int) -> None:
-        """Step k: receive, maybe compute and send, advance the compensator or predictor."""
+    def step(self, k: int, now: float | None = None) -> None:
+        """Step k (t = k dt): receive what is due by ``now`` (default t, virtual time), maybe compute
+        and send, advance the compensator or predictor."""
         t = k * self.desc.dt
         fresh = []
-        for m in self.transport.poll(self.state_key, t):
+        for m in self.transport.poll(self.state_key, t if now is None else now):
             reason = messages.problem(m, StateMsg)
             if reason is None and self.latest is not None and m.seq <= self.latest.seq:
                 reason = "stale sequence number"
@@ -148,8 +149,8 @@ class ControllerAgent:
         self.seq += 1
         self.trace.sent.append(k)
 
-    def counters(self) -> dict:
-        """Counters for the run's figures."""
+    def summary(self) -> dict:
+        """The controller side's figures of the run, as plain data (docs/metrics.md)."""
         return {"control_updates": self.control_updates, "tx_actuator": len(self.trace.sent),
-                "j_positive_steps": self.j_positive_steps, "projection_steps": self.law.projection_steps,
-                "dropped": dict(self.dropped)}
+                "sent": list(self.trace.sent), "j_positive_steps": self.j_positive_steps,
+                "projection_steps": self.law.projection_steps, "dropped": dict(self.dropped)}

@@ -4,14 +4,18 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import math
 import os
+import signal
 import sys
 import tomllib
 from typing import Any, Sequence
 
-from hil import scenarios
+from hil import scenarios, zenoh_session
 from hil.descriptor import ConfigError
+
+HEADLINE = "ch5-lemniscate"
 
 
 def _zetas(text: str) -> list[float]:
@@ -48,6 +52,25 @@ def _assignment(text: str) -> tuple[str, Any]:
     return key.strip(), value
 
 
+def _positive_seconds(text: str) -> float:
+    value = _seconds(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a number of seconds > 0")
+    return value
+
+
+def _run_options(p: argparse.ArgumentParser) -> None:
+    """The options that select and change a scenario's runs (hil sim, controller, demo)."""
+    p.add_argument("--mode", choices=("tt", "ca", "sc"), help="keep the runs of this mode and the tt baseline")
+    p.add_argument("--zeta", type=_zetas, help="trigger parameter(s), comma-separated, each in (0, 1)")
+    p.add_argument("--delay-sc", type=_seconds, metavar="S", help="robot-to-controller delay [s]")
+    p.add_argument("--delay-ca", type=_seconds, metavar="S", help="controller-to-robot delay [s]")
+    p.add_argument("--set", type=_assignment, action="append", default=[], metavar="KEY=VALUE",
+                   help="override a run key in every run, e.g. T=30 or gains.c2=[4,4] (docs/scenarios.md)")
+    p.add_argument("--seed", type=int, help="seed of every random source")
+    p.add_argument("--json", action="store_true", help='print {"runs": [...]} instead of the table')
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hil", description="Networked event-triggered control of mobile robots.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -57,15 +80,32 @@ def build_parser() -> argparse.ArgumentParser:
 
     sim = sub.add_parser("sim", help="run a scenario in-process and print its figures")
     sim.add_argument("scenario", help="a shipped scenario's name or a TOML file")
-    sim.add_argument("--mode", choices=("tt", "ca", "sc"), help="keep the runs of this mode and the tt baseline")
-    sim.add_argument("--zeta", type=_zetas, help="trigger parameter(s), comma-separated, each in (0, 1)")
-    sim.add_argument("--delay-sc", type=_seconds, metavar="S", help="robot-to-controller delay [s]")
-    sim.add_argument("--delay-ca", type=_seconds, metavar="S", help="controller-to-robot delay [s]")
-    sim.add_argument("--set", type=_assignment, action="append", default=[], metavar="KEY=VALUE",
-                     help="override a run key in every run, e.g. T=30 or gains.c2=[4,4] (docs/scenarios.md)")
-    sim.add_argument("--seed", type=int, help="seed of every random source")
-    sim.add_argument("--json", action="store_true", help='print {"runs": [...]} instead of the table')
+    _run_options(sim)
     sim.add_argument("--plots", metavar="DIR", help="write PNG figures into DIR")
+
+    robot = sub.add_parser("robot", help="the robot agent: serve runs over Zenoh")
+    robot.add_argument("--id", default="r1", help="the robot's id, the namespace of its keys (default r1)")
+    robot.add_argument("--robot", default="twin", help="the adapter: twin (in-process)")
+    robot.add_argument("--give-up", type=_positive_seconds, default=30.0, metavar="S",
+                       help="exit non-zero when a controller lost mid-run is not back within S seconds")
+    robot.add_argument("--runs", type=int, help="exit after this many runs (default: serve until stopped)")
+    zenoh_session.add_arguments(robot, listen=[f"tcp/127.0.0.1:{zenoh_session.DEFAULT_PORT}"])
+
+    ctrl = sub.add_parser("controller", help="the controller agent: run a scenario against a robot agent")
+    ctrl.add_argument("--id", default="r1", help="the robot's id (default r1)")
+    ctrl.add_argument("--scenario", required=True, help="a shipped scenario's name or a TOML file")
+    ctrl.add_argument("--clock", choices=("lockstep", "realtime"), help="the run's clock (default: the scenario's)")
+    _run_options(ctrl)
+    ctrl.add_argument("--timeout", type=_positive_seconds, default=10.0, metavar="S",
+                      help="give up when the robot does not appear or stops answering for S seconds")
+    zenoh_session.add_arguments(ctrl, connect=[f"tcp/127.0.0.1:{zenoh_session.DEFAULT_PORT}"])
+
+    demo = sub.add_parser("demo", help="start a twin robot agent and a controller agent on localhost and run")
+    demo.add_argument("--scenario", default=HEADLINE, help=f"scenario (default {HEADLINE})")
+    demo.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep")
+    _run_options(demo)
+    demo.add_argument("--timeout", type=_positive_seconds, default=10.0, metavar="S",
+                      help="the agents' timeout for each other [s]")
     return parser
 
 
@@ -101,25 +141,37 @@ def cmd_scenarios(args) -> int:
     return 0
 
 
-def cmd_sim(args) -> int:
-    from hil import report, sim
-
+def _scenario(args, name: str):
+    """The scenario with the command line's overrides applied, validated."""
     overrides = list(args.set)
-    for key, value in (("delay_sc", args.delay_sc), ("delay_ca", args.delay_ca), ("seed", args.seed)):
+    for key, value in (("delay_sc", args.delay_sc), ("delay_ca", args.delay_ca), ("seed", args.seed),
+                       ("clock", getattr(args, "clock", None))):
         if value is not None:
             overrides.append((key, value))
-    scenario = scenarios.load(args.scenario, overrides, mode=args.mode, zetas=args.zeta)
+    scenario = scenarios.load(name, overrides, mode=args.mode, zetas=args.zeta)
     if args.mode and args.mode != "tt" and not any(s.descriptor.mode == args.mode for s in scenario.runs):
         raise ConfigError(f"scenario {scenario.name!r} has no run of mode {args.mode!r}")
-    if args.plots:
-        _make_directory(args.plots)
-    results = [sim.run(spec.descriptor) for spec in scenario.runs]
-    figures = [r.figures for r in results]
+    return scenario
+
+
+def _print_figures(args, scenario, figures: list[dict]) -> None:
+    from hil import report
+
     if args.json:
         runs = [{**fig, "thesis": spec.thesis} for fig, spec in zip(figures, scenario.runs)]
         print(json.dumps(_finite({"runs": runs}), indent=2))
     else:
         print(report.table(scenario, figures))
+
+
+def cmd_sim(args) -> int:
+    from hil import sim
+
+    scenario = _scenario(args, args.scenario)
+    if args.plots:
+        _make_directory(args.plots)
+    results = [sim.run(spec.descriptor) for spec in scenario.runs]
+    _print_figures(args, scenario, [r.figures for r in results])
     if args.plots:
         from hil import plots
 
@@ -128,11 +180,52 @@ def cmd_sim(args) -> int:
     return 0
 
 
+def cmd_robot(args) -> int:
+    from robot_agent import process
+
+    return process.main(zenoh_session.config(args), args.id, args.robot, args.give_up, args.runs)
+
+
+def cmd_controller(args) -> int:
+    from controller_agent import process
+
+    scenario = _scenario(args, args.scenario)
+    conf = zenoh_session.config(args)
+    try:
+        figures = process.main(conf, args.id, [s.descriptor for s in scenario.runs], args.timeout)
+    except process.RunFailed as exc:
+        print(f"hil controller: {exc}", file=sys.stderr)
+        return 1
+    _print_figures(args, scenario, figures)
+    return 0
+
+
+def cmd_demo(args) -> int:
+    from hil import demo
+
+    scenario = _scenario(args, args.scenario)
+    figures = demo.run(args, scenario)
+    if figures is None:
+        return 1
+    _print_figures(args, scenario, figures)
+    return 0
+
+
+def _exit_on_sigterm() -> None:
+    """SIGTERM ends an agent as Ctrl-C does: through its finally blocks, closing the Zenoh session."""
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.command in ("robot", "controller", "demo"):
+        _exit_on_sigterm()
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s", stream=sys.stderr)
     try:
-        return {"scenarios": cmd_scenarios, "sim": cmd_sim}[args.command](args)
+        commands = {"scenarios": cmd_scenarios, "sim": cmd_sim, "robot": cmd_robot,
+                    "controller": cmd_controller, "demo": cmd_demo}
+        return commands[args.command](args)
     except ConfigError as exc:
         print(f"hil {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -11,3 +11,23 @@ def state(robot: str) -> str:
 def cmd(robot: str) -> str:
     """Actuator channel, controller to robot."""
     return f"hil/{robot}/cmd"
+
+
+def run(robot: str) -> str:
+    """The robot agent's queryable: a query with a run descriptor starts a run."""
+    return f"hil/{robot}/run"
+
+
+def tick(robot: str, role: str) -> str:
+    """Lockstep clock ticks of ``role`` (robot or controller)."""
+    return f"hil/{robot}/tick/{role}"
+
+
+def summary(robot: str) -> str:
+    """The robot agent's figures at the end of a run."""
+    return f"hil/{robot}/telemetry/summary"
+
+
+def alive(robot: str, role: str) -> str:
+    """Liveliness token of ``role`` (robot or controller); ``*`` watches both."""
+    return f"hil/{robot}/alive/{role}"

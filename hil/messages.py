@@ -1,9 +1,16 @@
-"""Channel messages. Every message carries the schema version and a per-sender sequence number."""
+"""Messages between the agents, and their msgpack wire form (DESIGN.md section 4).
+
+Every message carries the schema version and a per-sender sequence number; on the wire each is
+a msgpack map with ``v`` (schema version), ``type``, ``run`` (the run it belongs to) and its
+fields. ``decode`` validates type, shape, finiteness and version and says why it refuses.
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+
+import msgpack
 
 SCHEMA_VERSION = 1
 
@@ -44,22 +51,78 @@ class CommandMsg:
     version: int = SCHEMA_VERSION
 
 
-def _finite_vector(v, n: int) -> bool:
+@dataclass(frozen=True, slots=True)
+class TickMsg:
+    """A lockstep clock tick: its sender finished phase ``k`` after sending ``sent`` channel messages.
+
+    The robot agent ticks after sampling step k, the controller agent after stepping k; the other
+    side waits for the tick and for that many channel messages before it goes on.
+    """
+
+    seq: int
+    k: int
+    sent: int
+    version: int = SCHEMA_VERSION
+
+
+WIRE_TYPES = {StateMsg: "state", CommandMsg: "cmd", TickMsg: "tick"}
+
+
+def encode(msg, run: int) -> bytes:
+    """The msgpack wire form of a StateMsg, CommandMsg or TickMsg of run ``run``."""
+    body = {f.name: getattr(msg, f.name) for f in fields(msg) if f.name != "version"}
+    return msgpack.packb({"v": msg.version, "type": WIRE_TYPES[type(msg)], "run": run, **body})
+
+
+def decode(data: bytes, kind: type, run: int):
+    """(message, None) if ``data`` is a valid ``kind`` of run ``run``, else (None, reason)."""
+    try:
+        obj = msgpack.unpackb(data, raw=False)
+    except Exception:  # msgpack raises several unrelated types on garbage
+        return None, "not msgpack"
+    if not isinstance(obj, dict):
+        return None, "not a map"
+    if obj.get("v") != SCHEMA_VERSION:
+        return None, "schema version"
+    if obj.get("type") != WIRE_TYPES[kind]:
+        return None, "wrong type"
+    if obj.get("run") != run:
+        return None, "other run"
+    names = [f.name for f in fields(kind) if f.name != "version"]
+    if set(obj) != set(names) | {"v", "type", "run"}:
+        return None, "missing or extra field"
+    values = {n: tuple(obj[n]) if isinstance(obj[n], list) else obj[n] for n in names}
+    msg = kind(**values)
+    reason = problem(msg, kind)
+    return (None, reason) if reason else (msg, None)
+
+
+def _numbers(v, n: int) -> bool:
     return (isinstance(v, (tuple, list)) and len(v) == n
-            and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v))
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v))
 
 
 def problem(msg, kind: type) -> str | None:
-    """Why ``msg`` is not a valid message of ``kind`` (StateMsg or CommandMsg), or None if it is."""
+    """Why ``msg`` is not a valid message of ``kind``, or None if it is.
+
+    Reasons: ``not a <kind>``, ``schema version``, ``sequence number``, ``misshapen field``
+    (wrong type or length), ``non-finite number``.
+    """
     if not isinstance(msg, kind):
         return f"not a {kind.__name__}"
     if msg.version != SCHEMA_VERSION:
         return "schema version"
     if not isinstance(msg.seq, int) or isinstance(msg.seq, bool) or msg.seq < 0:
         return "sequence number"
+    if kind is TickMsg:
+        ok = all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in (msg.k, msg.sent))
+        return None if ok else "misshapen field"
     if kind is StateMsg:
-        ok = _finite_vector((msg.t,), 1) and _finite_vector(msg.q, 3) and _finite_vector(msg.nu, 2)
+        vectors = [((msg.t,), 1), (msg.q, 3), (msg.nu, 2)]
     else:
-        ok = (_finite_vector((msg.t, msg.theta_norm, msg.g_norm), 3) and _finite_vector(msg.u, 2)
-              and _finite_vector(msg.alpha1, 2))
-    return None if ok else "non-finite or misshapen field"
+        vectors = [((msg.t, msg.theta_norm, msg.g_norm), 3), (msg.u, 2), (msg.alpha1, 2)]
+    if not all(_numbers(v, n) for v, n in vectors):
+        return "misshapen field"
+    if not all(math.isfinite(x) for v, _ in vectors for x in v):
+        return "non-finite number"
+    return None

@@ -51,3 +51,36 @@ def iet_stats(steps: Sequence[int], dt: float) -> tuple[float | None, float | No
     if not iet:
         return None, None, None
     return min(iet), sum(iet) / len(iet), max(iet)
+
+
+def event_steps(mode: str, sensor_sent: Sequence[int], actuator_sent: Sequence[int]) -> Sequence[int]:
+    """The events whose inter-event times a run reports: sensor transmissions in sc, actuator otherwise."""
+    return sensor_sent if mode == "sc" else actuator_sent
+
+
+def run_figures(desc, robot: dict, controller: dict, netem: dict) -> dict:
+    """Merge the two sides' summaries (RobotAgent.summary, ControllerAgent.summary) into the
+    run's figures, keyed as in the JSON output."""
+    T, dt = desc.T, desc.dt
+    iet_min, iet_mean, iet_max = iet_stats(event_steps(desc.mode, robot["sent"], controller["sent"]), dt)
+    usage_s = usage_pct(robot["tx_sensor"], dt, T)
+    usage_a = usage_pct(controller["tx_actuator"], dt, T)
+    usage_c = usage_pct(controller["control_updates"], dt, T)
+    return {
+        "scenario": desc.scenario, "label": desc.label, "mode": desc.mode,
+        "zeta": None if desc.mode == "tt" else desc.zeta, "uncertainty": desc.uncertainty,
+        "compensation": desc.compensation, "sensor_trigger": desc.sensor_trigger, "clock": desc.clock,
+        "T": T, "dt": dt, "seed": desc.seed, "delay_sc": desc.delay_sc, "delay_ca": desc.delay_ca,
+        "control_updates": controller["control_updates"], "tx_sensor": robot["tx_sensor"],
+        "tx_actuator": controller["tx_actuator"],
+        "usage_sensor_pct": usage_s, "usage_actuator_pct": usage_a,
+        "saving_sensor_pct": 100.0 - usage_s, "saving_actuator_pct": 100.0 - usage_a,
+        "saving_total_pct": saving_total_pct(usage_c, usage_s, usage_a),
+        **{k: robot[k] for k in ("ise", "max_err_first_half", "max_err_second_half",
+                                 "max_heading_err_first_half", "max_heading_err_second_half", "l2_u")},
+        "iet_min": iet_min, "iet_mean": iet_mean, "iet_max": iet_max,
+        "j_positive_steps": controller["j_positive_steps"] if desc.mode != "sc" else None,
+        "projection_steps": controller["projection_steps"],
+        "clamped_commands": robot["clamped"], "dropped_commands": robot["dropped"],
+        "dropped_states": controller["dropped"], "netem": netem,
+    }

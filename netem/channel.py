@@ -50,6 +50,10 @@ class Channel:
         out.sort(key=lambda m: m.seq)
         return out
 
+    def next_delivery(self) -> float | None:
+        """The earliest pending delivery time [s], or None."""
+        return self._queue[0][0] if self._queue else None
+
     def stats(self) -> dict:
         """What the stage did, for the run's figures."""
         return {"offered": self.offered, "delivered": self.delivered, "delay_s": self.delay,

@@ -6,7 +6,8 @@ delivered without delay acts over [t, t + dt], as in a sampled-data loop:
 1. ``sample(k)``: read the robot, decide whether to send (every sample in ``tt``/``ca``, the
    smart sensor's events in ``sc``), publish the state message;
 2. ``actuate(k)``: take the commands due by t (by sequence number), hold the newest valid one,
-   clamp it to the robot's limits, apply it, and let the step's time pass.
+   clamp it to the robot's limits, apply it, and let the step's time pass. In real time the
+   runner calls ``apply_commands`` as commands fall due and lets the robot's own time pass.
 
 A malformed command (wrong type or schema version, non-finite or misshapen field, stale sequence
 number) is dropped and counted by reason, and never reaches the robot.
@@ -18,7 +19,7 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 
-from hil import keys, messages
+from hil import keys, messages, metrics
 from hil.control.backstepping import wrap
 from hil.descriptor import RunDescriptor
 from hil.messages import CommandMsg, StateMsg
@@ -84,9 +85,14 @@ class RobotAgent:
             self.trace.sent.append(k)
 
     def actuate(self, k: int) -> None:
-        """Phase 2 of step k: apply the newest valid command due by t, then let dt pass."""
-        t = k * self.desc.dt
-        for msg in self.transport.poll(self.cmd_key, t):
+        """Phase 2 of step k in virtual time: apply the commands due by t, record, let dt pass."""
+        self.apply_commands(k * self.desc.dt)
+        self.record_input()
+        self.adapter.advance(self.desc.dt)
+
+    def apply_commands(self, now: float) -> None:
+        """Hold the newest valid command due by ``now`` [s], clamped, and send it to the robot."""
+        for msg in self.transport.poll(self.cmd_key, now):
             reason = self._invalid(msg)
             if reason:
                 self.dropped[reason] += 1
@@ -94,8 +100,10 @@ class RobotAgent:
             self.held = msg
             self.u = self._clamp(msg.u)
             self.adapter.command(self.u)
+
+    def record_input(self) -> None:
+        """Record the input held over the step that ends now."""
         self.trace.u.append(self.u)
-        self.adapter.advance(self.desc.dt)
 
     def _invalid(self, msg) -> str | None:
         reason = messages.problem(msg, CommandMsg)
@@ -110,6 +118,14 @@ class RobotAgent:
             self.clamped += 1
         return out
 
-    def counters(self) -> dict:
-        """Counters for the run's figures."""
-        return {"tx_sensor": len(self.trace.sent), "clamped": self.clamped, "dropped": dict(self.dropped)}
+    def summary(self) -> dict:
+        """The robot side's figures of the run, as plain data (docs/metrics.md)."""
+        T = self.desc.T
+        ex, ey, eth = self.trace.errors()
+        pos = [math.sqrt(x * x + y * y) for x, y in zip(ex, ey)]
+        e1, e2 = metrics.max_by_half(self.trace.t, pos, T)
+        h1, h2 = metrics.max_by_half(self.trace.t, eth, T)
+        return {"tx_sensor": len(self.trace.sent), "sent": list(self.trace.sent),
+                "ise": metrics.ise(ex, ey, self.desc.dt), "max_err_first_half": e1, "max_err_second_half": e2,
+                "max_heading_err_first_half": h1, "max_heading_err_second_half": h2,
+                "l2_u": metrics.l2_norm(self.trace.u), "clamped": self.clamped, "dropped": dict(self.dropped)}

@@ -71,8 +71,8 @@ def load(name_or_path: str, overrides: Iterable[tuple[str, Any]] = (), mode: str
 
     ``mode`` keeps the runs of that mode and the time-triggered baseline; ``zetas`` replaces
     the trigger parameter of every event-triggered run with each of the given values. The
-    thesis's figures are dropped from runs that an override (other than the seed) or a zeta
-    changed.
+    thesis's figures are dropped from runs that an override (other than the seed or the clock)
+    or a zeta changed.
     """
     origin, data = read(name_or_path)
     for key in data:
@@ -88,7 +88,7 @@ def load(name_or_path: str, overrides: Iterable[tuple[str, Any]] = (), mode: str
     for run, thesis in runs:
         for key, value in overrides:
             _set(run, key, value)
-        if any(key != "seed" for key, _ in overrides):
+        if any(key not in ("seed", "clock") for key, _ in overrides):
             thesis.clear()  # the thesis's figures are for the runs as the scenario defines them
     if mode is not None:
         runs = [r for r in runs if r[0].get("mode", "tt") in (mode, "tt")]

@@ -32,6 +32,11 @@ class TwinAdapter(RobotAdapter):
         self.noise = tuple(noise)
         self._rng = random.Random(seed)
 
+    @classmethod
+    def for_run(cls, desc) -> "TwinAdapter":
+        """The twin a run descriptor describes: its plant, start pose, step, noise and seed."""
+        return cls(desc.model(), desc.initial_pose, desc.plant_step, desc.sensor_noise, desc.seed)
+
     def read(self) -> tuple[Vec, Vec]:
         x = self.x
         if any(self.noise):

@@ -53,7 +53,7 @@ def test_a_bad_command_is_dropped_counted_and_never_reaches_the_robot():
         transport.publish(keys.cmd("r1"), msg, 0.0)
     agent.actuate(0)
     assert twin.u == (0.2, 0.1)
-    assert agent.dropped == {"non-finite or misshapen field": 3, "schema version": 1,
+    assert agent.dropped == {"non-finite number": 2, "misshapen field": 1, "schema version": 1,
                              "stale sequence number": 1, "not a CommandMsg": 1}
 
 

@@ -1,0 +1,55 @@
+"""``hil demo``: a twin-backed robot agent and a controller agent as two processes on localhost.
+
+The robot agent listens on a free loopback port, the controller agent connects to it; both are
+``hil`` processes started exactly as a user would start them by hand (``hil robot``,
+``hil controller``). The demo collects the controller's JSON and returns the runs' figures.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on now."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _forwarded(args) -> list[str]:
+    out = []
+    for flag, value in (("--mode", args.mode), ("--delay-sc", args.delay_sc), ("--delay-ca", args.delay_ca),
+                        ("--seed", args.seed), ("--clock", args.clock), ("--timeout", args.timeout)):
+        if value is not None:
+            out += [flag, str(value)]
+    if args.zeta:
+        out += ["--zeta", ",".join(repr(z) for z in args.zeta)]
+    for key, value in args.set:
+        out += ["--set", f"{key}={json.dumps(value)}"]
+    return out
+
+
+def run(args, scenario, robot_id: str = "demo") -> list[dict] | None:
+    """Start both agents, run ``scenario``; its figures, or None if the controller failed."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    hil = [sys.executable, "-m", "hil.cli"]
+    robot = subprocess.Popen([*hil, "robot", "--id", robot_id, "--listen", endpoint,
+                              "--runs", str(len(scenario.runs))], stdin=subprocess.DEVNULL)
+    try:
+        ctrl = subprocess.run([*hil, "controller", "--id", robot_id, "--scenario", args.scenario,
+                               "--connect", endpoint, "--json", *_forwarded(args)],
+                              stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, text=True)
+    finally:
+        try:
+            robot.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            robot.terminate()
+            robot.wait(timeout=10)
+    if ctrl.returncode != 0:
+        print(f"hil demo: the controller agent failed (exit {ctrl.returncode})", file=sys.stderr)
+        return None
+    return json.loads(ctrl.stdout)["runs"]

@@ -1,0 +1,151 @@
+"""The Zenoh transport: the same seam as ``InMemoryTransport``, over a real Zenoh session.
+
+Received payloads wait in an inbox, untouched, until the agent's thread takes them at a step
+boundary (``poll``, or a lockstep ``wait_*``): there they are decoded and validated, counted and
+dropped if bad (each reason logged once), and the valid ones are offered to the key's netem
+channel. In lockstep a message's arrival time is its virtual send time (the ``t`` it carries), so
+netem's decisions do not depend on the wall clock; in real time it is the receiver's clock when the
+sample came in. Callback order never decides what the loop sees: due messages come out by
+sequence number.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections import Counter, deque
+from typing import Any, Callable
+
+import zenoh
+
+from hil import messages
+from hil.messages import TickMsg
+from netem import Channel
+
+log = logging.getLogger(__name__)
+
+
+class ZenohTransport:
+    """One side's view of one run.
+
+    Parameters
+    ----------
+    session : an open Zenoh session
+    run : the run id every message of this run carries
+    publish : keys this side puts to
+    channels : per received channel key, (message type, its receiving-side netem channel)
+    ticks : received tick keys (lockstep)
+    clock : the receiver's clock [s] in real time; None in lockstep
+    """
+
+    def __init__(self, session: zenoh.Session, run: int, publish: list[str],
+                 channels: dict[str, tuple[type, Channel]], ticks: list[str] = (),
+                 clock: Callable[[], float] | None = None):
+        self.run = run
+        self.clock = clock
+        self.channels = channels
+        self.dropped: dict[str, Counter] = {key: Counter() for key in [*channels, *ticks]}
+        self.received: Counter = Counter()  # valid messages per key
+        self.ages: dict[str, list] = {key: [] for key in channels}  # real time: arrival - t carried [s]
+        self.last_tick: dict[str, TickMsg | None] = {key: None for key in ticks}
+        self._inbox: dict[str, deque] = {key: deque() for key in self.dropped}
+        self._cond = threading.Condition()
+        self._logged: set[tuple[str, str]] = set()
+        self._publishers = {key: session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
+                            for key in publish}
+        self._subscribers = [session.declare_subscriber(key, self._callback(key)) for key in self.dropped]
+
+    def _callback(self, key: str):
+        inbox, clock, cond = self._inbox[key], self.clock, self._cond
+
+        def arrive(sample: zenoh.Sample) -> None:
+            item = (clock() if clock else None, sample.payload.to_bytes())
+            with cond:
+                inbox.append(item)
+                cond.notify_all()
+
+        return arrive
+
+    def publish(self, key: str, msg: Any, t: float) -> None:
+        """Put ``msg`` under ``key`` (t is carried by the message itself)."""
+        self._publishers[key].put(messages.encode(msg, self.run))
+
+    def poll(self, key: str, now: float) -> list:
+        """Messages under ``key`` due at or before ``now`` [s], by sequence number."""
+        self._take(key)
+        return self.channels[key][1].due(now)
+
+    def next_delivery(self, key: str) -> float | None:
+        """The earliest pending delivery time [s] of ``key``'s valid messages."""
+        self._take(key)
+        return self.channels[key][1].next_delivery()
+
+    def wait(self, timeout: float) -> None:
+        """Take what has arrived; if nothing had, block until a payload arrives or ``timeout`` [s]."""
+        for key in self._inbox:
+            self._take(key)
+        with self._cond:
+            if not any(self._inbox.values()):
+                self._cond.wait(max(0.0, timeout))
+
+    def wait_received(self, key: str, count: int, timeout: float) -> bool:
+        """Wait until ``count`` valid messages of ``key`` have come in (lockstep); False on timeout."""
+        return self._wait_until(lambda: self.received[key] >= count, timeout)
+
+    def wait_tick(self, key: str, k: int, timeout: float) -> TickMsg | None:
+        """Wait for the tick of step ``k`` (or a later one) on ``key``; None on timeout."""
+        def ready():
+            tick = self.last_tick[key]
+            return tick is not None and tick.k >= k
+
+        return self.last_tick[key] if self._wait_until(ready, timeout) else None
+
+    def drops(self) -> dict[str, dict]:
+        """Dropped payloads per key, by reason."""
+        return {key: dict(c) for key, c in self.dropped.items()}
+
+    def close(self) -> None:
+        for sub in self._subscribers:
+            sub.undeclare()
+        for pub in self._publishers.values():
+            pub.undeclare()
+
+    def _wait_until(self, ready: Callable[[], bool], timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while True:
+            for key in self._inbox:
+                self._take(key)
+            if ready():
+                return True
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return False
+            self.wait(min(remaining, 0.05))
+
+    def _take(self, key: str) -> None:
+        """Decode, validate and route what arrived under ``key``."""
+        inbox = self._inbox[key]
+        while True:
+            with self._cond:
+                if not inbox:
+                    return
+                arrival, data = inbox.popleft()
+            kind, channel = self.channels.get(key, (TickMsg, None))
+            msg, reason = messages.decode(data, kind, self.run)
+            if reason:
+                self._drop(key, reason)
+            elif channel is None:
+                if self.last_tick[key] is None or msg.k > self.last_tick[key].k:
+                    self.last_tick[key] = msg
+            else:
+                self.received[key] += 1
+                if arrival is not None:
+                    self.ages[key].append(arrival - msg.t)
+                channel.offer(msg, msg.t if arrival is None else arrival)
+
+    def _drop(self, key: str, reason: str) -> None:
+        self.dropped[key][reason] += 1
+        if (key, reason) not in self._logged:
+            self._logged.add((key, reason))
+            log.warning("dropped a payload on %s: %s (counted; logged once per reason)", key, reason)

@@ -1,0 +1,36 @@
+import math
+
+import msgpack
+import pytest
+
+from hil.messages import CommandMsg, StateMsg, TickMsg, decode, encode
+
+STATE = StateMsg(3, 0.06, (1.0, 2.0, 0.5), (0.1, 0.2))
+CMD = CommandMsg(7, 0.1, (0.3, -0.1), 2.5, 3.5, (0.2, 0.1))
+
+
+@pytest.mark.parametrize("msg", [STATE, CMD, TickMsg(4, 4, 9)])
+def test_round_trip(msg):
+    assert decode(encode(msg, 11), type(msg), 11) == (msg, None)
+
+
+def _map(**changes):
+    return msgpack.packb({**msgpack.unpackb(encode(STATE, 11)), **changes})
+
+
+@pytest.mark.parametrize("data, reason", [
+    (b"\xc1", "not msgpack"),
+    (msgpack.packb([1, 2]), "not a map"),
+    (_map(v=2), "schema version"),
+    (encode(CMD, 11), "wrong type"),
+    (encode(STATE, 12), "other run"),
+    (_map(extra=1), "missing or extra field"),
+    (_map(q=[1.0, math.nan, 0.0]), "non-finite number"),
+    (_map(nu=[math.inf, 0.0]), "non-finite number"),
+    (_map(q=[1.0, 2.0]), "misshapen field"),
+    (_map(q="abc"), "misshapen field"),
+    (_map(seq=-1), "sequence number"),
+    (_map(seq=1.5), "sequence number"),
+])
+def test_bad_payloads_are_refused_with_a_reason(data, reason):
+    assert decode(data, StateMsg, 11) == (None, reason)

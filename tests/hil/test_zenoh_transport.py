@@ -1,0 +1,70 @@
+"""The Zenoh transport over two real sessions on loopback, in one process."""
+
+import json
+import time
+
+import pytest
+import zenoh
+
+from hil.demo import free_port
+from hil.messages import StateMsg, TickMsg, encode
+from hil.zenoh_transport import ZenohTransport
+from netem import Channel
+
+
+def _session(**endpoints):
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"peer"')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    for kind, eps in endpoints.items():
+        conf.insert_json5(f"{kind}/endpoints", json.dumps(eps))
+    return zenoh.open(conf)
+
+
+@pytest.fixture
+def pair():
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    a = _session(listen=[ep])
+    b = _session(connect=[ep])
+    time.sleep(0.3)
+    yield a, b
+    b.close()
+    a.close()
+
+
+def test_lockstep_delivery_uses_the_virtual_send_time_and_sequence_order(pair, caplog):
+    a, b = pair
+    rx = ZenohTransport(b, 5, [], {"t/state": (StateMsg, Channel(delay=0.1))}, ["t/tick"])
+    raw = a.declare_publisher("t/state")
+    time.sleep(0.3)
+    for seq in (2, 0, 1):  # out of order, all sent at virtual time 0.04
+        raw.put(encode(StateMsg(seq, 0.04, (0.0, 0.0, 0.0), (0.0, 0.0)), 5))
+    raw.put(b"garbage")
+    raw.put(b"garbage again")
+    raw.put(encode(StateMsg(9, 0.04, (0.0, 0.0, 0.0), (0.0, 0.0)), 6))  # another run
+    assert rx.wait_received("t/state", 3, 5.0)
+    assert rx.poll("t/state", 0.12) == []  # due at 0.04 + 0.1
+    assert [m.seq for m in rx.poll("t/state", 0.14)] == [0, 1, 2]
+    time.sleep(0.2)
+    rx.poll("t/state", 1.0)
+    assert rx.drops()["t/state"] == {"not msgpack": 2, "other run": 1}
+    assert sum("not msgpack" in r.message for r in caplog.records) == 1  # logged once per reason
+    rx.close()
+
+
+def test_ticks_and_realtime_arrival(pair):
+    a, b = pair
+    clock_start = time.monotonic()
+    rx = ZenohTransport(b, 1, [], {"t/state": (StateMsg, Channel())}, ["t/tick"],
+                        clock=lambda: time.monotonic() - clock_start)
+    tx = ZenohTransport(a, 1, ["t/state", "t/tick"], {})
+    time.sleep(0.3)
+    tx.publish("t/tick", TickMsg(0, 3, 1), 0.0)
+    assert rx.wait_tick("t/tick", 3, 5.0).sent == 1
+    assert rx.wait_tick("t/tick", 4, 0.2) is None
+    tx.publish("t/state", StateMsg(0, 0.0, (0.0, 0.0, 0.0), (0.0, 0.0)), 0.0)
+    assert rx.wait_received("t/state", 1, 5.0)
+    assert [m.seq for m in rx.poll("t/state", time.monotonic() - clock_start)] == [0]
+    assert 0.0 < rx.ages["t/state"][0] < 5.0  # arrival on the receiver's clock minus the t carried
+    rx.close()
+    tx.close()

@@ -1,0 +1,61 @@
+"""Helpers for tests that start real ``hil`` processes talking over Zenoh on loopback."""
+
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+
+from hil import scenarios, sim
+from hil.demo import free_port
+
+HIL = [sys.executable, "-m", "hil.cli"]
+# keys that only a distributed run has, or that count what the network did rather than the loop
+DISTRIBUTED_ONLY = {"dropped_commands", "dropped_states", "dropped_ticks", "wall_time_s", "command_age_ms"}
+
+
+def hil(*args, timeout=300):
+    return subprocess.run([*HIL, *args], capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL)
+
+
+def start(*args):
+    return subprocess.Popen([*HIL, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            stdin=subprocess.DEVNULL)
+
+
+def endpoint():
+    return f"tcp/127.0.0.1:{free_port()}"
+
+
+def sim_figures(scenario, mode, overrides=(), zetas=None):
+    """What ``hil sim --json`` prints for the same runs (NaN as null)."""
+    sc = scenarios.load(scenario, list(overrides), mode=mode, zetas=zetas)
+    return json.loads(json.dumps([sim.run(s.descriptor).figures for s in sc.runs]).replace("NaN", "null"))
+
+
+def assert_same_figures(ours, theirs, tol=1e-9):
+    assert len(ours) == len(theirs)
+    for a, b in zip(ours, theirs):
+        for key, value in a.items():
+            if key in DISTRIBUTED_ONLY or key == "thesis":
+                continue
+            other = b[key]
+            if isinstance(value, float) and isinstance(other, float):
+                assert math.isclose(value, other, rel_tol=0, abs_tol=tol), (a["label"], key, value, other)
+            else:
+                assert value == other, (a["label"], key, value, other)
+
+
+@pytest.fixture
+def stop_all():
+    """Processes to terminate at the end of a test, whatever happens."""
+    procs = []
+    yield procs
+    for p in procs:
+        if p.poll() is None:
+            p.terminate()
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
