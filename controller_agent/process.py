@@ -1,8 +1,8 @@
 """The controller agent as a process: it runs a scenario's runs against a robot agent over Zenoh.
 
 For each run it sends the run descriptor to the robot agent (a query on ``hil/<id>/run``), steps
-the controller agent on the run's clock, collects the robot agent's figures and merges them with
-its own. In lockstep the two agents advance step by step with ticks; in real time the robot samples
+the controller agent on the run's clock, collects the robot agent's figures, merges them with its
+own and publishes the result on ``hil/<id>/telemetry/figures``. In lockstep the two agents advance step by step with ticks; in real time the robot samples
 on its wall clock and the controller takes step k as soon as a state falls due within half a period
 of k dt (on its own clock, started when the robot accepted the run), or at k dt + dt/2 if none does.
 """
@@ -46,6 +46,7 @@ class ControllerNode:
                                                               self._on_liveliness, history=True)
         self._summary_sub = session.declare_subscriber(
             keys.summary(robot_id), lambda s: self._summaries.put(s.payload.to_bytes()))
+        self._figures = session.declare_publisher(keys.figures(robot_id))
         self._run_base = int.from_bytes(os.urandom(3), "big") << 8
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
@@ -94,6 +95,7 @@ class ControllerNode:
         figures["wall_time_s"] = wall
         if clock:
             figures["command_age_ms"] = robot["command_age_ms"]
+        self._figures.put(msgpack.packb({"run": run_id, "figures": figures}))
         return figures
 
     def _start(self, run_id: int, desc: RunDescriptor) -> None:
@@ -155,7 +157,7 @@ class ControllerNode:
         raise RunFailed(f"robot {self.id!r} sent no figures for the run within {self.timeout:g} s")
 
     def close(self) -> None:
-        for entity in (self._summary_sub, self._watch, self._token):
+        for entity in (self._figures, self._summary_sub, self._watch, self._token):
             entity.undeclare()
 
 

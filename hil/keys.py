@@ -28,6 +28,11 @@ def summary(robot: str) -> str:
     return f"hil/{robot}/telemetry/summary"
 
 
+def figures(robot: str) -> str:
+    """The controller agent's merged figures of each finished run."""
+    return f"hil/{robot}/telemetry/figures"
+
+
 def alive(robot: str, role: str) -> str:
     """Liveliness token of ``role`` (robot or controller); ``*`` watches both."""
     return f"hil/{robot}/alive/{role}"
