@@ -3,7 +3,7 @@
 Run: python bench/latency.py [--seconds 10]
 
 1. A bare ping-pong between two processes on loopback, paced at the control rate (50 Hz, one
-   ping per 20 ms, as a control loop sends): round-trip p50 / p99.
+   ping per 20 ms, as a control loop sends): round trip from the scheduled send instant, p50 / p99.
 2. ``hil demo --clock realtime`` on ch5-lemniscate, time-triggered: the age of each command at
    the robot, from the sampling instant of the step it answers to its arrival (both on the robot's
    clock): p50 / p99. This is sample, publish, controller wake-up, decode, control law, publish.
@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import subprocess
 import sys
 import threading
@@ -23,6 +22,7 @@ import time
 import zenoh
 
 from hil.demo import free_port
+from hil.metrics import percentiles
 
 PERIOD = 0.02
 
@@ -55,16 +55,10 @@ def ping(endpoint: str, seconds: float) -> list[float]:
             next_t += PERIOD
             time.sleep(max(0.0, next_t - time.monotonic()))
             got.clear()
-            t0 = time.monotonic()
             pub.put(b"x" * 80)
-            if got.wait(1.0):
-                rtts.append(time.monotonic() - t0)
+            if got.wait(1.0):  # timed from the scheduled instant, as the agents' command age is
+                rtts.append(time.monotonic() - next_t)
     return rtts
-
-
-def _pct(values: list[float], q: float) -> float:
-    s = sorted(values)
-    return s[min(len(s) - 1, int(q * len(s)))]
 
 
 def main() -> None:
@@ -82,7 +76,7 @@ def main() -> None:
     time.sleep(1.0)
     rtts = ping(endpoint, args.seconds)
     other.wait()
-    bare50, bare99 = 1e3 * statistics.median(rtts), 1e3 * _pct(rtts, 0.99)
+    bare50, bare99 = (1e3 * v for v in percentiles(rtts))
     print(f"bare Zenoh ping-pong at {1 / PERIOD:.0f} Hz: p50 {bare50:.3f} ms, p99 {bare99:.3f} ms ({len(rtts)} round trips)")
     demo = subprocess.run([sys.executable, "-m", "hil.cli", "demo", "--scenario", "ch5-lemniscate", "--mode", "tt",
                            "--clock", "realtime", "--set", f"T={args.seconds:g}", "--json"],

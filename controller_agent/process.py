@@ -2,9 +2,11 @@
 
 For each run it sends the run descriptor to the robot agent (a query on ``hil/<id>/run``), steps
 the controller agent on the run's clock, collects the robot agent's figures, merges them with its
-own and publishes the result on ``hil/<id>/telemetry/figures``. In lockstep the two agents advance step by step with ticks; in real time the robot samples
-on its wall clock and the controller takes step k as soon as a state falls due within half a period
-of k dt (on its own clock, started when the robot accepted the run), or at k dt + dt/2 if none does.
+own and publishes the result on ``hil/<id>/telemetry/figures``. In lockstep the two agents advance
+step by step with ticks. In real time the robot samples on its wall clock; the controller's clock
+starts when the robot's acceptance arrives (so the two differ by that reply's one-way latency, and
+no clock synchronisation is needed), and it takes step k = round(now / dt) as soon as a state falls
+due, or at (k + 1/2) dt if none does (sensor-side mode, a late sample).
 """
 
 from __future__ import annotations
@@ -23,11 +25,14 @@ from hil import keys, metrics
 from hil.clock import RealtimeClock
 from hil.descriptor import RunDescriptor
 from hil.messages import StateMsg, TickMsg
+from hil.zenoh_session import SessionUnavailable, close_session, open_session
 from hil.zenoh_transport import ZenohTransport
 from netem import Channel
 
 log = logging.getLogger("hil.controller")
-POLL = 0.2  # [s] how often a wait looks at the robot's liveliness
+ROBOT_SUMMARY_KEYS = {"tx_sensor", "sent", "ise", "max_err_first_half", "max_err_second_half",
+                      "max_heading_err_first_half", "max_heading_err_second_half", "l2_u", "clamped",
+                      "dropped", "dropped_ticks", "netem", "wall_time_s"}
 
 
 class RunFailed(Exception):
@@ -41,12 +46,13 @@ class ControllerNode:
         self.session, self.id, self.timeout = session, robot_id, timeout
         self._robots: set[str] = set()
         self._summaries: queue.Queue = queue.Queue()
-        self._token = session.liveliness().declare_token(keys.alive(robot_id, "controller"))
         self._watch = session.liveliness().declare_subscriber(keys.alive(robot_id, "robot"),
                                                               self._on_liveliness, history=True)
         self._summary_sub = session.declare_subscriber(
             keys.summary(robot_id), lambda s: self._summaries.put(s.payload.to_bytes()))
         self._figures = session.declare_publisher(keys.figures(robot_id))
+        self.token_key = keys.alive(robot_id, f"controller/{session.info.zid()}")
+        self._token = session.liveliness().declare_token(self.token_key)
         self._run_base = int.from_bytes(os.urandom(3), "big") << 8
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
@@ -57,6 +63,9 @@ class ControllerNode:
 
     def robot_alive(self) -> bool:
         return bool(self._robots)
+
+    def _lost(self, why: str) -> RunFailed:
+        return RunFailed(f"robot {self.id!r} {why} during the run")
 
     def wait_for_robot(self) -> None:
         deadline = time.monotonic() + self.timeout
@@ -69,77 +78,87 @@ class ControllerNode:
         """Run one descriptor with the robot agent; the run's figures."""
         run_id = self._run_base + index
         clock = RealtimeClock() if desc.clock == "realtime" else None
+        state = keys.state(self.id)
         transport = ZenohTransport(
             self.session, run_id, [keys.cmd(self.id), keys.tick(self.id, "controller")],
-            {keys.state(self.id): (StateMsg, Channel(desc.delay_sc))},
-            [keys.tick(self.id, "robot")], clock=clock.now if clock else None)
+            {state: (StateMsg, Channel(desc.delay_sc))}, [] if clock else [keys.tick(self.id, "robot")],
+            clock=clock.now if clock else None)
         agent = ControllerAgent(desc, transport, self.id)
         try:
             self._start(run_id, desc)
-            started = time.monotonic()
             if clock:
                 clock.t0 = time.monotonic()
                 self._realtime(agent, transport, clock)
             else:
                 self._lockstep(agent, transport)
-            wall = time.monotonic() - started
             robot = self._robot_summary(run_id)
         finally:
             transport.close()
         controller = agent.summary()
         drops = transport.drops()
-        controller["dropped"] = dict(Counter(controller["dropped"]) + Counter(drops[keys.state(self.id)]))
-        netem = {"sc": transport.channels[keys.state(self.id)][1].stats(), "ca": robot["netem"]}
+        controller["dropped"] = dict(Counter(controller["dropped"]) + Counter(drops[state]))
+        netem = {"sc": transport.channels[state][1].stats(), "ca": robot["netem"]}
         figures = metrics.run_figures(desc, robot, controller, netem)
-        figures["dropped_ticks"] = {"robot": robot["dropped_ticks"], "controller": drops[keys.tick(self.id, "robot")]}
-        figures["wall_time_s"] = wall
+        figures["dropped_ticks"] = {"robot": robot["dropped_ticks"], "controller": drops.get(keys.tick(self.id, "robot"), {})}
+        figures["wall_time_s"] = robot["wall_time_s"]
         if clock:
-            figures["command_age_ms"] = robot["command_age_ms"]
+            figures["command_age_ms"] = robot.get("command_age_ms")
+            figures["sample_lateness_ms"] = robot.get("sample_lateness_ms")
         self._figures.put(msgpack.packb({"run": run_id, "figures": figures}))
         return figures
 
     def _start(self, run_id: int, desc: RunDescriptor) -> None:
-        request = msgpack.packb({"run": run_id, "descriptor": desc.to_dict()})
-        replies = list(self.session.get(keys.run(self.id), payload=request, timeout=self.timeout))
-        if not replies:
-            raise RunFailed(f"robot {self.id!r} did not answer the run request within {self.timeout:g} s")
-        reply = replies[0]
-        if reply.err is not None:
-            raise RunFailed(f"robot {self.id!r}: {reply.err.payload.to_bytes().decode(errors='replace')}")
-
-    def _await(self, wait, *args):
+        """Send the descriptor; retry while nobody answers (the robot may just be coming up)."""
+        request = msgpack.packb({"run": run_id, "controller": self.token_key, "descriptor": desc.to_dict()})
         deadline = time.monotonic() + self.timeout
         while True:
-            result = wait(*args, POLL)
-            if result:
-                return result
-            if not self.robot_alive():
-                raise RunFailed(f"robot {self.id!r} vanished during the run")
-            if time.monotonic() > deadline:
-                raise RunFailed(f"robot {self.id!r} stopped answering for {self.timeout:g} s")
+            remaining = deadline - time.monotonic()
+            replies = list(self.session.get(keys.run(self.id), payload=request, timeout=max(0.1, remaining)))
+            if replies:
+                break
+            if remaining <= 0:
+                raise RunFailed(f"robot {self.id!r} did not answer the run request within {self.timeout:g} s")
+            time.sleep(0.05)
+        if replies[0].err is not None:
+            raise RunFailed(f"robot {self.id!r}: {replies[0].err.payload.to_bytes().decode(errors='replace')}")
 
     def _lockstep(self, agent: ControllerAgent, transport: ZenohTransport) -> None:
         rid = self.id
+
+        def wait(fn, *args):
+            return transport.wait_while(fn, *args, alive=self.robot_alive, timeout=self.timeout, lost=self._lost)
+
         for k in range(agent.desc.steps):
-            tick = self._await(transport.wait_tick, keys.tick(rid, "robot"), k)
-            self._await(transport.wait_received, keys.state(rid), tick.sent)
+            tick = wait(transport.wait_tick, keys.tick(rid, "robot"), k)
+            wait(transport.wait_received, keys.state(rid), tick.sent)
             agent.step(k)
-            transport.publish(keys.tick(rid, "controller"), TickMsg(k, k, agent.seq), k * agent.desc.dt)
+            transport.publish(keys.tick(rid, "controller"), TickMsg(k, agent.seq), k * agent.desc.dt)
 
     def _realtime(self, agent: ControllerAgent, transport: ZenohTransport, clock: RealtimeClock) -> None:
-        """Step k as soon as a state falls due within half a period of k dt, or at k dt + dt/2."""
-        dt, state = agent.desc.dt, keys.state(self.id)
-        for k in range(agent.desc.steps):
-            clock.sleep_until((k - 0.5) * dt)
+        dt, state, n = agent.desc.dt, keys.state(self.id), agent.desc.steps
+        last_state = 0.0
+        k = 0
+        while k < n:
             deadline = (k + 0.5) * dt
             while (now := clock.now()) < deadline:
                 due = transport.next_delivery(state)
                 if due is not None and due <= now:
                     break
                 transport.wait(min(deadline, due if due is not None else deadline) - now)
-            agent.step(k, now=clock.now())
+            now = clock.now()
+            due = transport.next_delivery(state)
+            if due is not None and due <= now:
+                last_state = now
+                # steps the state came too late for go by without it; it is taken at its own step
+                for skipped in range(k, min(n - 1, max(k, round(now / dt)))):
+                    agent.step(skipped, now=(skipped + 0.5) * dt - 1e-6)
+                    k = skipped + 1
+            agent.step(k, now=now)
+            k += 1
             if not self.robot_alive():
-                raise RunFailed(f"robot {self.id!r} vanished during the run")
+                raise self._lost("vanished")
+            if now - last_state > self.timeout:
+                raise self._lost(f"sent no state for {self.timeout:g} s")
 
     def _robot_summary(self, run_id: int) -> dict:
         deadline = time.monotonic() + self.timeout
@@ -152,23 +171,28 @@ class ControllerNode:
                 msg = msgpack.unpackb(data, raw=False)
             except Exception:
                 continue
-            if isinstance(msg, dict) and msg.get("run") == run_id:
+            if (isinstance(msg, dict) and msg.get("run") == run_id and isinstance(msg.get("robot"), dict)
+                    and ROBOT_SUMMARY_KEYS <= set(msg["robot"])):
                 return msg["robot"]
         raise RunFailed(f"robot {self.id!r} sent no figures for the run within {self.timeout:g} s")
 
     def close(self) -> None:
-        for entity in (self._figures, self._summary_sub, self._watch, self._token):
+        for entity in (self._token, self._figures, self._summary_sub, self._watch):
             entity.undeclare()
 
 
 def main(conf: zenoh.Config, robot_id: str, descriptors: list[RunDescriptor], timeout: float = 10.0) -> list[dict]:
     """Run every descriptor in turn against robot ``robot_id``; their figures. Raises RunFailed."""
-    from hil.zenoh_session import open_session
-
-    with open_session(conf) as session:
+    try:
+        session = open_session(conf, timeout)
+    except SessionUnavailable as exc:
+        raise RunFailed(str(exc)) from None
+    try:
         node = ControllerNode(session, robot_id, timeout)
         try:
             node.wait_for_robot()
             return [node.run(i, desc) for i, desc in enumerate(descriptors)]
         finally:
             node.close()
+    finally:
+        close_session(session)

@@ -41,7 +41,13 @@ def _seconds(text: str) -> float:
     return value
 
 
-def _assignment(text: str) -> tuple[str, Any]:
+class Assignment(tuple):
+    """(key, value) of a ``--set KEY=VALUE``, remembering the text it came from."""
+
+    text: str
+
+
+def _assignment(text: str) -> Assignment:
     key, sep, raw = text.partition("=")
     if not sep or not key:
         raise argparse.ArgumentTypeError(f"{text!r} is not of the form key=value")
@@ -49,7 +55,33 @@ def _assignment(text: str) -> tuple[str, Any]:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw  # a bare word, e.g. mode=ca
-    return key.strip(), value
+    out = Assignment((key.strip(), value))
+    out.text = text
+    return out
+
+
+def _robot_id(text: str) -> str:
+    from hil import keys
+
+    if not keys.valid_id(text):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a robot id (letters, digits, '-' and '_')")
+    return text
+
+
+def _adapter(text: str) -> str:
+    if text != "twin":
+        raise argparse.ArgumentTypeError(f"{text!r}: only the in-process twin is available so far")
+    return text
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
+    return value
 
 
 def _positive_seconds(text: str) -> float:
@@ -84,15 +116,17 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--plots", metavar="DIR", help="write PNG figures into DIR")
 
     robot = sub.add_parser("robot", help="the robot agent: serve runs over Zenoh")
-    robot.add_argument("--id", default="r1", help="the robot's id, the namespace of its keys (default r1)")
-    robot.add_argument("--robot", default="twin", help="the adapter: twin (in-process)")
+    robot.add_argument("--id", type=_robot_id, default="r1", help="the robot's id, the namespace of its keys (default r1)")
+    robot.add_argument("--robot", type=_adapter, default="twin", help="the adapter: twin (in-process)")
     robot.add_argument("--give-up", type=_positive_seconds, default=30.0, metavar="S",
                        help="exit non-zero when a controller lost mid-run is not back within S seconds")
-    robot.add_argument("--runs", type=int, help="exit after this many runs (default: serve until stopped)")
+    robot.add_argument("--runs", type=_count, help="exit after this many runs (default: serve until stopped)")
+    robot.add_argument("--timeout", type=_positive_seconds, default=10.0, metavar="S",
+                       help="in lockstep, a controller silent for S seconds is lost")
     zenoh_session.add_arguments(robot, listen=[f"tcp/127.0.0.1:{zenoh_session.DEFAULT_PORT}"])
 
     ctrl = sub.add_parser("controller", help="the controller agent: run a scenario against a robot agent")
-    ctrl.add_argument("--id", default="r1", help="the robot's id (default r1)")
+    ctrl.add_argument("--id", type=_robot_id, default="r1", help="the robot's id (default r1)")
     ctrl.add_argument("--scenario", required=True, help="a shipped scenario's name or a TOML file")
     ctrl.add_argument("--clock", choices=("lockstep", "realtime"), help="the run's clock (default: the scenario's)")
     _run_options(ctrl)
@@ -183,7 +217,11 @@ def cmd_sim(args) -> int:
 def cmd_robot(args) -> int:
     from robot_agent import process
 
-    return process.main(zenoh_session.config(args), args.id, args.robot, args.give_up, args.runs)
+    try:
+        return process.main(zenoh_session.config(args), args.id, args.give_up, args.runs, args.timeout)
+    except zenoh_session.SessionUnavailable as exc:
+        print(f"hil robot: {exc}", file=sys.stderr)
+        return 1
 
 
 def cmd_controller(args) -> int:
@@ -204,11 +242,10 @@ def cmd_demo(args) -> int:
     from hil import demo
 
     scenario = _scenario(args, args.scenario)
-    figures = demo.run(args, scenario)
-    if figures is None:
-        return 1
-    _print_figures(args, scenario, figures)
-    return 0
+    code, figures = demo.run(args, scenario)
+    if figures is not None:
+        _print_figures(args, scenario, figures)
+    return code
 
 
 def _exit_on_sigterm() -> None:
@@ -226,6 +263,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         commands = {"scenarios": cmd_scenarios, "sim": cmd_sim, "robot": cmd_robot,
                     "controller": cmd_controller, "demo": cmd_demo}
         return commands[args.command](args)
+    except KeyboardInterrupt:
+        print(f"hil {args.command}: interrupted", file=sys.stderr)
+        return 130
     except ConfigError as exc:
         print(f"hil {args.command}: error: {exc}", file=sys.stderr)
         return 2

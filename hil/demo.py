@@ -28,28 +28,29 @@ def _forwarded(args) -> list[str]:
             out += [flag, str(value)]
     if args.zeta:
         out += ["--zeta", ",".join(repr(z) for z in args.zeta)]
-    for key, value in args.set:
-        out += ["--set", f"{key}={json.dumps(value)}"]
+    for assignment in args.set:
+        out += ["--set", assignment.text]
     return out
 
 
-def run(args, scenario, robot_id: str = "demo") -> list[dict] | None:
-    """Start both agents, run ``scenario``; its figures, or None if the controller failed."""
+def run(args, scenario, robot_id: str = "demo") -> tuple[int, list[dict] | None]:
+    """Start both agents, run ``scenario``; (exit code, its figures or None if the controller failed)."""
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     hil = [sys.executable, "-m", "hil.cli"]
     robot = subprocess.Popen([*hil, "robot", "--id", robot_id, "--listen", endpoint,
                               "--runs", str(len(scenario.runs))], stdin=subprocess.DEVNULL)
+    ctrl = None
     try:
         ctrl = subprocess.run([*hil, "controller", "--id", robot_id, "--scenario", args.scenario,
                                "--connect", endpoint, "--json", *_forwarded(args)],
                               stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, text=True)
     finally:
         try:
-            robot.wait(timeout=10)
+            robot.wait(timeout=10 if ctrl is not None and ctrl.returncode == 0 else 0.1)
         except subprocess.TimeoutExpired:
             robot.terminate()
             robot.wait(timeout=10)
     if ctrl.returncode != 0:
         print(f"hil demo: the controller agent failed (exit {ctrl.returncode})", file=sys.stderr)
-        return None
-    return json.loads(ctrl.stdout)["runs"]
+        return ctrl.returncode, None
+    return 0, json.loads(ctrl.stdout)["runs"]

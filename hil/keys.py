@@ -34,5 +34,11 @@ def figures(robot: str) -> str:
 
 
 def alive(robot: str, role: str) -> str:
-    """Liveliness token of ``role`` (robot or controller); ``*`` watches both."""
+    """Liveliness token of the robot agent (``role="robot"``), or the key under which each controller
+    session declares its own token (``controller/<session id>``); ``controller/**`` watches them."""
     return f"hil/{robot}/alive/{role}"
+
+
+def valid_id(robot: str) -> bool:
+    """A robot id is one key chunk: letters, digits, '-' and '_'."""
+    return bool(robot) and all(c.isalnum() or c in "-_" for c in robot)

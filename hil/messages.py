@@ -53,14 +53,14 @@ class CommandMsg:
 
 @dataclass(frozen=True, slots=True)
 class TickMsg:
-    """A lockstep clock tick: its sender finished phase ``k`` after sending ``sent`` channel messages.
+    """A lockstep clock tick: its sender finished its phase of step ``seq`` (= k) after sending
+    channel messages 0 .. ``sent`` - 1.
 
     The robot agent ticks after sampling step k, the controller agent after stepping k; the other
-    side waits for the tick and for that many channel messages before it goes on.
+    side waits for the tick and for those channel messages before it goes on.
     """
 
     seq: int
-    k: int
     sent: int
     version: int = SCHEMA_VERSION
 
@@ -82,7 +82,7 @@ def decode(data: bytes, kind: type, run: int):
         return None, "not msgpack"
     if not isinstance(obj, dict):
         return None, "not a map"
-    if obj.get("v") != SCHEMA_VERSION:
+    if type(obj.get("v")) is not int or obj["v"] != SCHEMA_VERSION:
         return None, "schema version"
     if obj.get("type") != WIRE_TYPES[kind]:
         return None, "wrong type"
@@ -115,7 +115,7 @@ def problem(msg, kind: type) -> str | None:
     if not isinstance(msg.seq, int) or isinstance(msg.seq, bool) or msg.seq < 0:
         return "sequence number"
     if kind is TickMsg:
-        ok = all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in (msg.k, msg.sent))
+        ok = isinstance(msg.sent, int) and not isinstance(msg.sent, bool) and msg.sent >= 0
         return None if ok else "misshapen field"
     if kind is StateMsg:
         vectors = [((msg.t,), 1), (msg.q, 3), (msg.nu, 2)]

@@ -84,3 +84,9 @@ def run_figures(desc, robot: dict, controller: dict, netem: dict) -> dict:
         "clamped_commands": robot["clamped"], "dropped_commands": robot["dropped"],
         "dropped_states": controller["dropped"], "netem": netem,
     }
+
+
+def percentiles(values: Sequence[float], qs: Sequence[float] = (0.5, 0.99)) -> list[float | None]:
+    """Empirical quantiles (nearest rank below) of ``values``; None where there are none."""
+    s = sorted(values)
+    return [s[min(len(s) - 1, int(q * len(s)))] if s else None for q in qs]

@@ -4,13 +4,15 @@ Options follow zenoh's own example programs, with the session mode renamed so th
 confused with the channel mode: ``--zenoh-mode peer|client``, ``--connect ENDPOINT``,
 ``--listen ENDPOINT``, ``--cfg KEY:VALUE`` (a JSON5 value), ``--zenoh-config FILE``. Multicast
 scouting is off unless ``--cfg scouting/multicast/enabled:true``: explicit endpoints work
-everywhere, multicast only on some LANs (docs/two-hosts.md).
+everywhere, multicast only on some LANs (docs/runtime.md).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import logging
+import time
 
 import zenoh
 
@@ -23,7 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser, listen: list[str] | None = No
                   connect: list[str] | None = None) -> None:
     """Add the Zenoh options, with the program's default endpoints."""
     g = parser.add_argument_group("zenoh")
-    g.add_argument("--zenoh-mode", choices=("peer", "client"), default="peer", help="Zenoh session mode")
+    g.add_argument("--zenoh-mode", choices=("peer", "client"), help="Zenoh session mode (default peer)")
     g.add_argument("--connect", action="append", metavar="ENDPOINT",
                    help=f"endpoint to connect to, e.g. tcp/10.0.0.2:{DEFAULT_PORT} (default: {connect or 'none'})")
     g.add_argument("--listen", action="append", metavar="ENDPOINT",
@@ -35,16 +37,28 @@ def add_arguments(parser: argparse.ArgumentParser, listen: list[str] | None = No
 
 
 def config(args: argparse.Namespace) -> zenoh.Config:
-    """The zenoh.Config the options describe; ConfigError names a bad value."""
-    try:
-        conf = zenoh.Config.from_file(args.zenoh_config) if args.zenoh_config else zenoh.Config()
-    except Exception as exc:  # zenoh raises its own error type with the parser's message
-        raise ConfigError(f"--zenoh-config {args.zenoh_config!r}: {exc}") from None
-    listen = args.listen if args.listen is not None else args._default_listen
-    connect = args.connect if args.connect is not None else args._default_connect
-    settings = [("mode", json.dumps(args.zenoh_mode)), ("scouting/multicast/enabled", "false"),
-                ("listen/endpoints", json.dumps(listen)), ("connect/endpoints", json.dumps(connect)),
-                ("connect/timeout_ms", "2000")]
+    """The zenoh.Config the options describe; ConfigError names a bad value.
+
+    Without ``--zenoh-config`` the program's defaults apply (peer mode, its default endpoints,
+    multicast scouting off); with it, the file is the base and only the options given override it.
+    """
+    if args.zenoh_config:
+        try:
+            conf = zenoh.Config.from_file(args.zenoh_config)
+        except Exception as exc:  # zenoh raises its own error type with the parser's message
+            raise ConfigError(f"--zenoh-config {args.zenoh_config!r}: {exc}") from None
+        settings = []
+    else:
+        conf = zenoh.Config()
+        settings = [("mode", json.dumps("peer")), ("scouting/multicast/enabled", "false"),
+                    ("listen/endpoints", json.dumps(args._default_listen)),
+                    ("connect/endpoints", json.dumps(args._default_connect)), ("connect/timeout_ms", "2000")]
+    if args.zenoh_mode:
+        settings.append(("mode", json.dumps(args.zenoh_mode)))
+    if args.listen is not None:
+        settings.append(("listen/endpoints", json.dumps(args.listen)))
+    if args.connect is not None:
+        settings.append(("connect/endpoints", json.dumps(args.connect)))
     for item in args.cfg:
         key, sep, value = item.partition(":")
         if not sep or not key:
@@ -58,9 +72,25 @@ def config(args: argparse.Namespace) -> zenoh.Config:
     return conf
 
 
-def open_session(conf: zenoh.Config) -> zenoh.Session:
-    """Open a session; a refused endpoint becomes a ConfigError naming it."""
+class SessionUnavailable(Exception):
+    """The Zenoh session could not be opened (e.g. no router to connect to yet)."""
+
+
+def open_session(conf: zenoh.Config, timeout: float) -> zenoh.Session:
+    """Open a session, retrying for ``timeout`` [s] (a client waits for its router)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            return zenoh.open(conf)
+        except Exception as exc:
+            if time.monotonic() > deadline:
+                raise SessionUnavailable(f"cannot open the Zenoh session: {exc}") from None
+            time.sleep(0.5)
+
+
+def close_session(session: zenoh.Session) -> None:
+    """Close, logging rather than raising if Zenoh's close times out (e.g. a frozen peer)."""
     try:
-        return zenoh.open(conf)
+        session.close()
     except Exception as exc:
-        raise ConfigError(f"cannot open the Zenoh session: {exc}") from None
+        logging.getLogger(__name__).warning("closing the Zenoh session: %s", exc)

@@ -24,6 +24,7 @@ from hil.messages import TickMsg
 from netem import Channel
 
 log = logging.getLogger(__name__)
+WAIT_SLICE = 0.2  # [s] how long a lockstep wait blocks before it looks at the peer's liveliness
 
 
 class ZenohTransport:
@@ -37,18 +38,21 @@ class ZenohTransport:
     channels : per received channel key, (message type, its receiving-side netem channel)
     ticks : received tick keys (lockstep)
     clock : the receiver's clock [s] in real time; None in lockstep
+    timed : channel keys whose arrival ages (arrival on ``clock`` minus the t carried) are kept
     """
 
     def __init__(self, session: zenoh.Session, run: int, publish: list[str],
                  channels: dict[str, tuple[type, Channel]], ticks: list[str] = (),
-                 clock: Callable[[], float] | None = None):
+                 clock: Callable[[], float] | None = None, timed: list[str] = ()):
         self.run = run
         self.clock = clock
         self.channels = channels
         self.dropped: dict[str, Counter] = {key: Counter() for key in [*channels, *ticks]}
-        self.received: Counter = Counter()  # valid messages per key
-        self.ages: dict[str, list] = {key: [] for key in channels}  # real time: arrival - t carried [s]
-        self.last_tick: dict[str, TickMsg | None] = {key: None for key in ticks}
+        self.ages: dict[str, list] = {key: [] for key in timed}  # [s]
+        self._seqs: dict[str, set] = {key: set() for key in channels}
+        self._contiguous: Counter = Counter()  # per key: sequence numbers 0 .. n-1 have all come in
+        self._ticks: dict[str, dict] = {key: {} for key in ticks}
+        self._tick_floor: dict[str, int] = {key: -1 for key in ticks}
         self._inbox: dict[str, deque] = {key: deque() for key in self.dropped}
         self._cond = threading.Condition()
         self._logged: set[tuple[str, str]] = set()
@@ -90,16 +94,32 @@ class ZenohTransport:
                 self._cond.wait(max(0.0, timeout))
 
     def wait_received(self, key: str, count: int, timeout: float) -> bool:
-        """Wait until ``count`` valid messages of ``key`` have come in (lockstep); False on timeout."""
-        return self._wait_until(lambda: self.received[key] >= count, timeout)
+        """Wait until messages 0 .. count - 1 of ``key`` have all come in (lockstep); False on timeout."""
+        return self._wait_until(lambda: self._contiguous[key] >= count, timeout)
 
     def wait_tick(self, key: str, k: int, timeout: float) -> TickMsg | None:
-        """Wait for the tick of step ``k`` (or a later one) on ``key``; None on timeout."""
-        def ready():
-            tick = self.last_tick[key]
-            return tick is not None and tick.k >= k
+        """Wait for the tick of step ``k`` on ``key``; None on timeout."""
+        ticks = self._ticks[key]
+        if not self._wait_until(lambda: k in ticks, timeout):
+            return None
+        self._tick_floor[key] = k
+        for old in [j for j in ticks if j <= k]:
+            tick = ticks.pop(old)
+        return tick
 
-        return self.last_tick[key] if self._wait_until(ready, timeout) else None
+    def wait_while(self, wait: Callable, *args, alive: Callable[[], bool], timeout: float,
+                   lost: Callable[[str], Exception]):
+        """Call a lockstep wait in slices while the peer is ``alive``, for at most ``timeout`` [s];
+        raise ``lost(why)`` when the peer goes or the time is up."""
+        deadline = time.monotonic() + timeout
+        while True:
+            result = wait(*args, WAIT_SLICE)
+            if result:
+                return result
+            if not alive():
+                raise lost("vanished")
+            if time.monotonic() > deadline:
+                raise lost(f"stopped answering for {timeout:g} s")
 
     def drops(self) -> dict[str, dict]:
         """Dropped payloads per key, by reason."""
@@ -133,16 +153,29 @@ class ZenohTransport:
                 arrival, data = inbox.popleft()
             kind, channel = self.channels.get(key, (TickMsg, None))
             msg, reason = messages.decode(data, kind, self.run)
+            if reason is None and self._seen(key, channel, msg.seq):
+                reason = "duplicate sequence number"
             if reason:
                 self._drop(key, reason)
             elif channel is None:
-                if self.last_tick[key] is None or msg.k > self.last_tick[key].k:
-                    self.last_tick[key] = msg
+                self._ticks[key][msg.seq] = msg
             else:
-                self.received[key] += 1
-                if arrival is not None:
-                    self.ages[key].append(arrival - msg.t)
-                channel.offer(msg, msg.t if arrival is None else arrival)
+                self._accept(key, channel, msg, arrival)
+
+    def _seen(self, key: str, channel: Channel | None, seq: int) -> bool:
+        if channel is None:
+            return seq in self._ticks[key] or seq <= self._tick_floor[key]
+        return seq < self._contiguous[key] or seq in self._seqs[key]
+
+    def _accept(self, key: str, channel: Channel, msg, arrival: float | None) -> None:
+        seqs = self._seqs[key]
+        seqs.add(msg.seq)
+        while self._contiguous[key] in seqs:  # keep only what is above the contiguous run
+            seqs.remove(self._contiguous[key])
+            self._contiguous[key] += 1
+        if key in self.ages:
+            self.ages[key].append(arrival - msg.t)
+        channel.offer(msg, msg.t if arrival is None else arrival)
 
     def _drop(self, key: str, reason: str) -> None:
         self.dropped[key][reason] += 1

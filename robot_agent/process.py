@@ -1,10 +1,12 @@
 """The robot agent as a process: it serves runs over Zenoh (DESIGN.md sections 3, 6 and 9).
 
-It announces itself with a liveliness token, answers a query on ``hil/<id>/run`` carrying a run
-descriptor, runs it on the descriptor's clock, publishes its figures on
-``hil/<id>/telemetry/summary``, and waits for the next run. A controller that vanishes during a run
-(its liveliness token goes) gets the robot stopped at once; the agent then waits for a controller
-to come back and exits non-zero if none does within the give-up timeout.
+It answers queries on ``hil/<id>/run`` carrying a run descriptor (and the key of the asking
+controller's liveliness token), runs each on the descriptor's clock, publishes its figures on
+``hil/<id>/telemetry/summary``, and waits for the next run; its own liveliness token,
+``hil/<id>/alive/robot``, is declared last, once it can answer. A controller that vanishes during
+a run (its token goes, or in lockstep it stops answering for the timeout), or any failure, gets
+the robot commanded to zero velocity at once; the agent then waits for a controller and exits
+non-zero if none comes back within the give-up timeout.
 """
 
 from __future__ import annotations
@@ -14,46 +16,62 @@ import queue
 import threading
 import time
 from collections import Counter
+from dataclasses import dataclass, field
 
 import msgpack
 import zenoh
 
-from hil import keys
+from hil import keys, metrics
 from hil.clock import RealtimeClock
 from hil.descriptor import ConfigError, RunDescriptor
 from hil.messages import CommandMsg, TickMsg
+from hil.zenoh_session import close_session, open_session
 from hil.zenoh_transport import ZenohTransport
 from netem import Channel
 from robot_agent.adapters.twin import TwinAdapter
 from robot_agent.agent import RobotAgent
 
 log = logging.getLogger("hil.robot")
-POLL = 0.2  # [s] how often a wait looks at the controller's liveliness
+IDLE_POLL = 0.2  # [s]
+BUSY_WAIT = 2.0  # [s] how long a run request waits for the robot to finish its current run
 
 
 class ControllerLost(Exception):
-    """The controller's liveliness token went away during a run."""
+    """The run's controller went away during the run."""
+
+
+@dataclass
+class Request:
+    """A run request, between the queryable's thread and the serving thread."""
+
+    run: int
+    desc: RunDescriptor
+    controller: str  # the key of the asking controller's liveliness token
+    done: threading.Event = field(default_factory=threading.Event)
+    error: str | None = None
+    cancelled: bool = False
+    lock: threading.Lock = field(default_factory=threading.Lock)
 
 
 class RobotNode:
-    """One robot id on one Zenoh session: liveliness, the run queryable, runs one at a time."""
+    """One robot id on one Zenoh session: the run queryable, liveliness, runs one at a time."""
 
-    def __init__(self, session: zenoh.Session, robot_id: str, robot: str = "twin"):
-        if robot != "twin":
-            raise ConfigError(f"--robot {robot!r}: only the in-process twin is available so far")
-        self.session, self.id = session, robot_id
+    def __init__(self, session: zenoh.Session, robot_id: str, timeout: float = 10.0):
+        self.session, self.id, self.timeout = session, robot_id, timeout
         self._pending: queue.Queue = queue.Queue()
         self._busy = threading.Lock()
         self._controllers: set[str] = set()
-        self._token = session.liveliness().declare_token(keys.alive(robot_id, "robot"))
-        self._watch = session.liveliness().declare_subscriber(keys.alive(robot_id, "controller"),
+        self._current: str | None = None  # the running run's controller token
+        self._watch = session.liveliness().declare_subscriber(keys.alive(robot_id, "controller/**"),
                                                               self._on_liveliness, history=True)
-        self._queryable = session.declare_queryable(keys.run(robot_id), self._on_query)
         self._summary = session.declare_publisher(keys.summary(robot_id),
                                                   congestion_control=zenoh.CongestionControl.BLOCK)
+        self._queryable = session.declare_queryable(keys.run(robot_id), self._on_query)
+        self._token = session.liveliness().declare_token(keys.alive(robot_id, "robot"))
 
     def controller_alive(self) -> bool:
-        return bool(self._controllers)
+        """The running run's controller is up (between runs: any controller is)."""
+        return self._current in self._controllers if self._current else bool(self._controllers)
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         if sample.kind == zenoh.SampleKind.PUT:
@@ -63,116 +81,141 @@ class RobotNode:
 
     def _on_query(self, query: zenoh.Query) -> None:
         try:
-            request = msgpack.unpackb(query.payload.to_bytes(), raw=False) if query.payload else None
-            if not isinstance(request, dict) or not isinstance(request.get("run"), int):
-                raise ConfigError("a run request is a map with 'run' and 'descriptor'")
-            desc = RunDescriptor.from_dict(request.get("descriptor"))
+            req = msgpack.unpackb(query.payload.to_bytes(), raw=False) if query.payload else None
+            if not (isinstance(req, dict) and isinstance(req.get("run"), int) and isinstance(req.get("controller"), str)
+                    and isinstance(req.get("descriptor"), dict)):
+                raise ConfigError("a run request is a map with 'run', 'controller' and 'descriptor'")
+            request = Request(req["run"], RunDescriptor.from_dict(req["descriptor"]), req["controller"])
         except (ConfigError, ValueError, TypeError, msgpack.UnpackException) as exc:
             query.reply_err(f"refused: {exc}".encode())
             return
-        if not self._busy.acquire(blocking=False):
+        # a run that is ending (or being dropped because its controller vanished) frees the robot soon
+        if not self._busy.acquire(timeout=BUSY_WAIT):
             query.reply_err(b"refused: busy with another run")
             return
-        ready = threading.Event()
-        self._pending.put((request["run"], desc, ready))
-        if ready.wait(5.0):
+        self._pending.put(request)
+        ready = request.done.wait(self.timeout)
+        with request.lock:
+            if not request.done.is_set():
+                request.cancelled = True
+        if ready and request.error is None:
             query.reply(keys.run(self.id), b"ready")
         else:
-            query.reply_err(b"refused: the robot agent did not get ready")
+            query.reply_err(f"refused: {request.error or 'the robot agent did not get ready'}".encode())
 
     def serve(self, give_up: float, runs: int | None = None) -> int:
-        """Serve runs until ``runs`` are done (None: for ever); 1 if the controller was lost for good."""
+        """Serve runs until ``runs`` are done (None: for ever); 1 if a lost controller stays away."""
         lost_since = None
         done = 0
         while runs is None or done < runs:
             if lost_since is not None:
-                if self.controller_alive():
+                if self._controllers:
                     lost_since = None
                 elif time.monotonic() - lost_since > give_up:
                     log.error("no controller came back within %.1f s: giving up", give_up)
                     return 1
             try:
-                run_id, desc, ready = self._pending.get(timeout=POLL)
+                request = self._pending.get(timeout=IDLE_POLL)
             except queue.Empty:
                 continue
             try:
-                self._run(run_id, desc, ready)
-                done += 1
-            except ControllerLost:
-                log.warning("the controller vanished during run %d: robot stopped; waiting %.1f s for it",
-                            run_id, give_up)
+                if self._run(request):
+                    done += 1
+            except ControllerLost as exc:
+                log.warning("the controller %s during run %d: robot stopped (commanded zero velocity); "
+                            "waiting %.1f s for a controller", exc, request.run, give_up)
                 lost_since = time.monotonic()
             finally:
+                self._current = None
                 self._busy.release()
         return 0
 
-    def _run(self, run_id: int, desc: RunDescriptor, ready: threading.Event) -> None:
-        clock = RealtimeClock() if desc.clock == "realtime" else None
-        transport = ZenohTransport(
-            self.session, run_id, [keys.state(self.id), keys.tick(self.id, "robot")],
-            {keys.cmd(self.id): (CommandMsg, Channel(desc.delay_ca))},
-            [keys.tick(self.id, "controller")], clock=clock.now if clock else None)
-        adapter = TwinAdapter.for_run(desc)
-        agent = RobotAgent(desc, adapter, transport, self.id)
+    def _run(self, request: Request) -> bool:
+        """Run one request; False if it was refused or withdrawn before it started."""
+        desc, rid = request.desc, self.id
         try:
-            ready.set()
+            clock = RealtimeClock() if desc.clock == "realtime" else None
+            ticks = [] if clock else [keys.tick(rid, "controller")]
+            transport = ZenohTransport(
+                self.session, request.run, [keys.state(rid), keys.tick(rid, "robot")],
+                {keys.cmd(rid): (CommandMsg, Channel(desc.delay_ca))}, ticks,
+                clock=clock.now if clock else None, timed=[keys.cmd(rid)] if clock else [])
+            adapter = TwinAdapter.for_run(desc)
+            agent = RobotAgent(desc, adapter, transport, rid)
+        except Exception as exc:  # the descriptor was valid, but the robot side cannot run it
+            request.error = f"cannot start the run: {exc}"
+            request.done.set()
+            return False
+        with request.lock:
+            if request.cancelled:
+                transport.close()
+                return False
+            self._current = request.controller
+            request.done.set()
+        try:
+            started = time.monotonic()
             if clock:
-                clock.t0 = time.monotonic()
-                _realtime(agent, transport, clock, self)
+                clock.t0 = started
+                lateness = _realtime(agent, transport, clock, self)
             else:
+                lateness = None
                 _lockstep(agent, transport, self)
-        except ControllerLost:
+            wall = time.monotonic() - started
+        except BaseException:
             adapter.command((0.0, 0.0))
             raise
         finally:
             transport.close()
+        self._publish_summary(request.run, agent, transport, wall, lateness)
+        return True
+
+    def _publish_summary(self, run: int, agent: RobotAgent, transport: ZenohTransport, wall: float,
+                         lateness: list[float] | None) -> None:
+        cmd = keys.cmd(self.id)
         summary = agent.summary()
         drops = transport.drops()
-        summary["dropped"] = dict(Counter(summary["dropped"]) + Counter(drops[keys.cmd(self.id)]))
-        summary["dropped_ticks"] = drops[keys.tick(self.id, "controller")]
-        summary["netem"] = transport.channels[keys.cmd(self.id)][1].stats()
-        if clock:
-            summary["command_age_ms"] = _percentiles(transport.ages[keys.cmd(self.id)])
-        self._summary.put(msgpack.packb({"run": run_id, "robot": summary}))
+        summary["dropped"] = dict(Counter(summary["dropped"]) + Counter(drops[cmd]))
+        summary["dropped_ticks"] = drops.get(keys.tick(self.id, "controller"), {})
+        summary["netem"] = transport.channels[cmd][1].stats()
+        summary["wall_time_s"] = wall
+        if lateness is not None:
+            summary["command_age_ms"] = _ms(transport.ages[cmd])
+            summary["sample_lateness_ms"] = _ms(lateness)
+        self._summary.put(msgpack.packb({"run": run, "robot": summary}))
 
     def close(self) -> None:
-        for entity in (self._queryable, self._watch, self._summary, self._token):
+        for entity in (self._token, self._queryable, self._watch, self._summary):
             entity.undeclare()
 
 
-def _percentiles(ages: list[float]) -> dict:
-    """p50 and p99 [ms] of command ages: arrival on the robot's clock minus the sampling instant
-    of the step the command answers (both on the robot's time axis: no clock synchronisation)."""
-    if not ages:
-        return {"p50": None, "p99": None, "n": 0}
-    s = sorted(ages)
-    return {"p50": 1e3 * s[len(s) // 2], "p99": 1e3 * s[min(len(s) - 1, int(0.99 * len(s)))], "n": len(s)}
-
-
-def _await(node: RobotNode, wait, *args):
-    """Call a lockstep wait in slices until it succeeds; ControllerLost if the controller goes."""
-    while True:
-        result = wait(*args, POLL)
-        if result:
-            return result
-        if not node.controller_alive():
-            raise ControllerLost()
+def _ms(values: list[float]) -> dict:
+    """p50, p99 and max [ms] of values in seconds, and their count."""
+    p50, p99 = metrics.percentiles(values)
+    return {"p50": None if p50 is None else 1e3 * p50, "p99": None if p99 is None else 1e3 * p99,
+            "max": 1e3 * max(values) if values else None, "n": len(values)}
 
 
 def _lockstep(agent: RobotAgent, transport: ZenohTransport, node: RobotNode) -> None:
     rid = node.id
+
+    def wait(fn, *args):
+        return transport.wait_while(fn, *args, alive=node.controller_alive, timeout=node.timeout,
+                                    lost=ControllerLost)
+
     for k in range(agent.desc.steps):
         agent.sample(k)
-        transport.publish(keys.tick(rid, "robot"), TickMsg(k, k, agent.seq), k * agent.desc.dt)
-        tick = _await(node, transport.wait_tick, keys.tick(rid, "controller"), k)
-        _await(node, transport.wait_received, keys.cmd(rid), tick.sent)
+        transport.publish(keys.tick(rid, "robot"), TickMsg(k, agent.seq), k * agent.desc.dt)
+        tick = wait(transport.wait_tick, keys.tick(rid, "controller"), k)
+        wait(transport.wait_received, keys.cmd(rid), tick.sent)
         agent.actuate(k)
 
 
-def _realtime(agent: RobotAgent, transport: ZenohTransport, clock: RealtimeClock, node: RobotNode) -> None:
-    """Sample on the wall clock at dt; apply each command when it falls due; the twin keeps time."""
+def _realtime(agent: RobotAgent, transport: ZenohTransport, clock: RealtimeClock, node: RobotNode) -> list[float]:
+    """Sample on the wall clock at dt; apply each command when it falls due; the twin keeps time.
+    Returns how late each sample was taken [s]."""
     dt, cmd = agent.desc.dt, keys.cmd(node.id)
     twin_t = 0.0
+    lateness = []
 
     def advance_to(t: float) -> None:
         nonlocal twin_t
@@ -194,21 +237,25 @@ def _realtime(agent: RobotAgent, transport: ZenohTransport, clock: RealtimeClock
         if k:
             agent.record_input()
         if not node.controller_alive():
-            raise ControllerLost()
+            raise ControllerLost("vanished")
+        lateness.append(clock.now() - k * dt)
         agent.sample(k)
     run_until(agent.desc.steps * dt)
     agent.record_input()
+    return lateness
 
 
-def main(conf: zenoh.Config, robot_id: str, robot: str = "twin", give_up: float = 30.0,
-         runs: int | None = None) -> int:
-    """Run the robot agent until stopped (or ``runs`` runs are done); the exit code."""
-    from hil.zenoh_session import open_session
-
-    with open_session(conf) as session:
-        node = RobotNode(session, robot_id, robot)
+def main(conf: zenoh.Config, robot_id: str, give_up: float = 30.0, runs: int | None = None,
+         timeout: float = 10.0) -> int:
+    """Run the robot agent (with the in-process twin) until stopped, or until ``runs`` runs are
+    done; the exit code."""
+    session = open_session(conf, give_up)
+    try:
+        node = RobotNode(session, robot_id, timeout)
         try:
             log.info("robot %s up; waiting for runs", robot_id)
             return node.serve(give_up, runs)
         finally:
             node.close()
+    finally:
+        close_session(session)

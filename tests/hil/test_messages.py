@@ -9,7 +9,7 @@ STATE = StateMsg(3, 0.06, (1.0, 2.0, 0.5), (0.1, 0.2))
 CMD = CommandMsg(7, 0.1, (0.3, -0.1), 2.5, 3.5, (0.2, 0.1))
 
 
-@pytest.mark.parametrize("msg", [STATE, CMD, TickMsg(4, 4, 9)])
+@pytest.mark.parametrize("msg", [STATE, CMD, TickMsg(4, 9)])
 def test_round_trip(msg):
     assert decode(encode(msg, 11), type(msg), 11) == (msg, None)
 

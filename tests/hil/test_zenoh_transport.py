@@ -37,17 +37,19 @@ def test_lockstep_delivery_uses_the_virtual_send_time_and_sequence_order(pair, c
     rx = ZenohTransport(b, 5, [], {"t/state": (StateMsg, Channel(delay=0.1))}, ["t/tick"])
     raw = a.declare_publisher("t/state")
     time.sleep(0.3)
-    for seq in (2, 0, 1):  # out of order, all sent at virtual time 0.04
+    raw.put(encode(StateMsg(3, 0.04, (0.0, 0.0, 0.0), (0.0, 0.0)), 5))
+    assert not rx.wait_received("t/state", 3, 0.3)  # 3 came, but 0, 1, 2 have not
+    for seq in (2, 0, 1, 1):  # out of order and one duplicated, all sent at virtual time 0.04
         raw.put(encode(StateMsg(seq, 0.04, (0.0, 0.0, 0.0), (0.0, 0.0)), 5))
     raw.put(b"garbage")
     raw.put(b"garbage again")
     raw.put(encode(StateMsg(9, 0.04, (0.0, 0.0, 0.0), (0.0, 0.0)), 6))  # another run
     assert rx.wait_received("t/state", 3, 5.0)
     assert rx.poll("t/state", 0.12) == []  # due at 0.04 + 0.1
-    assert [m.seq for m in rx.poll("t/state", 0.14)] == [0, 1, 2]
+    assert [m.seq for m in rx.poll("t/state", 0.14)] == [0, 1, 2, 3]
     time.sleep(0.2)
     rx.poll("t/state", 1.0)
-    assert rx.drops()["t/state"] == {"not msgpack": 2, "other run": 1}
+    assert rx.drops()["t/state"] == {"not msgpack": 2, "other run": 1, "duplicate sequence number": 1}
     assert sum("not msgpack" in r.message for r in caplog.records) == 1  # logged once per reason
     rx.close()
 
@@ -56,12 +58,15 @@ def test_ticks_and_realtime_arrival(pair):
     a, b = pair
     clock_start = time.monotonic()
     rx = ZenohTransport(b, 1, [], {"t/state": (StateMsg, Channel())}, ["t/tick"],
-                        clock=lambda: time.monotonic() - clock_start)
+                        clock=lambda: time.monotonic() - clock_start, timed=["t/state"])
     tx = ZenohTransport(a, 1, ["t/state", "t/tick"], {})
     time.sleep(0.3)
-    tx.publish("t/tick", TickMsg(0, 3, 1), 0.0)
+    tx.publish("t/tick", TickMsg(3, 1), 0.0)
+    tx.publish("t/tick", TickMsg(3, 1), 0.0)  # a duplicate
+    tx.publish("t/tick", TickMsg(7, 2), 0.0)  # a later tick is not the one waited for
     assert rx.wait_tick("t/tick", 3, 5.0).sent == 1
-    assert rx.wait_tick("t/tick", 4, 0.2) is None
+    assert rx.wait_tick("t/tick", 4, 0.3) is None
+    assert rx.drops()["t/tick"] == {"duplicate sequence number": 1}
     tx.publish("t/state", StateMsg(0, 0.0, (0.0, 0.0, 0.0), (0.0, 0.0)), 0.0)
     assert rx.wait_received("t/state", 1, 5.0)
     assert [m.seq for m in rx.poll("t/state", time.monotonic() - clock_start)] == [0]

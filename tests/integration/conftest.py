@@ -11,8 +11,9 @@ from hil import scenarios, sim
 from hil.demo import free_port
 
 HIL = [sys.executable, "-m", "hil.cli"]
-# keys that only a distributed run has, or that count what the network did rather than the loop
-DISTRIBUTED_ONLY = {"dropped_commands", "dropped_states", "dropped_ticks", "wall_time_s", "command_age_ms"}
+# keys that only a distributed run has
+DISTRIBUTED_ONLY = {"dropped_ticks", "wall_time_s", "command_age_ms", "sample_lateness_ms"}
+DROPS = {"dropped_commands", "dropped_states"}
 
 
 def hil(*args, timeout=300):
@@ -34,11 +35,15 @@ def sim_figures(scenario, mode, overrides=(), zetas=None):
     return json.loads(json.dumps([sim.run(s.descriptor).figures for s in sc.runs]).replace("NaN", "null"))
 
 
-def assert_same_figures(ours, theirs, tol=1e-9):
+def assert_same_figures(ours, theirs, tol=1e-9, drops_may_differ=False):
+    """The distributed run's figures equal the simulator's: the same keys, counts equal, floats to tol.
+    Drop counters are compared too (a clean run drops nothing) unless ``drops_may_differ``."""
     assert len(ours) == len(theirs)
+    skip = {"thesis"} | (DROPS if drops_may_differ else set())
     for a, b in zip(ours, theirs):
+        assert set(a) - DISTRIBUTED_ONLY - {"thesis"} == set(b) - {"thesis"}
         for key, value in a.items():
-            if key in DISTRIBUTED_ONLY or key == "thesis":
+            if key in DISTRIBUTED_ONLY or key in skip:
                 continue
             other = b[key]
             if isinstance(value, float) and isinstance(other, float):

@@ -34,4 +34,4 @@ def test_bad_payloads_are_dropped_counted_and_change_nothing(stop_all):
             assert drops.get("misshapen field", 0) > 0, (side, drops)
             assert drops.get("not msgpack", 0) + drops.get("not a map", 0) > 0, (side, drops)
         assert math.isfinite(run["l2_u"])
-    assert_same_figures(runs, sim_figures("ch5-lemniscate", "ca", zetas=[0.8]))
+    assert_same_figures(runs, sim_figures("ch5-lemniscate", "ca", zetas=[0.8]), drops_may_differ=True)

@@ -25,14 +25,10 @@ def test_robot_and_controller_started_by_hand_equal_hil_sim(stop_all):
     ep = endpoint()
     robot = start("robot", "--id", "hand", "--listen", ep)
     stop_all.append(robot)
-    r = hil("controller", "--id", "hand", "--scenario", "ch4-circle", "--mode", "sc", "--json", "--connect", ep)
-    assert r.returncode == 0, r.stderr[-3000:]
-    assert_same_figures(json.loads(r.stdout)["runs"], sim_figures("ch4-circle", "sc"))
-    # the robot agent serves another run for another controller
-    r = hil("controller", "--id", "hand", "--scenario", "ch5-predictor-circle", "--mode", "sc",
-            "--set", "T=4", "--json", "--connect", ep)
-    assert r.returncode == 0, r.stderr[-3000:]
-    assert_same_figures(json.loads(r.stdout)["runs"], sim_figures("ch5-predictor-circle", "sc", [("T", 4.0)]))
+    for scenario, mode in EQUIVALENCE:  # one robot agent serves every controller in turn
+        r = hil("controller", "--id", "hand", "--scenario", scenario, "--mode", mode, "--json", "--connect", ep)
+        assert r.returncode == 0, r.stderr[-3000:]
+        assert_same_figures(json.loads(r.stdout)["runs"], sim_figures(scenario, mode))
     assert robot.poll() is None
 
 
@@ -73,7 +69,83 @@ def test_robot_stops_when_its_controller_vanishes_and_gives_up_later(stop_all):
     assert "no controller came back within 2.0 s" in err and 2.0 <= waited < 10.0
 
 
-def test_a_refused_descriptor_is_reported():
-    # the robot validates what it receives; here the controller's own validation catches it first
-    r = hil("controller", "--id", "x", "--scenario", "ch4-circle", "--set", "dt=0", "--connect", endpoint())
-    assert r.returncode == 2 and "dt=0 must be > 0" in r.stderr
+def test_the_robot_refuses_a_bad_descriptor_and_names_the_value(stop_all):
+    import msgpack
+    import zenoh
+
+    from hil import scenarios
+
+    ep = endpoint()
+    robot = start("robot", "--id", "picky", "--listen", ep)
+    stop_all.append(robot)
+    desc = scenarios.load("ch4-circle").runs[0].descriptor.to_dict()
+    conf = zenoh.Config()
+    conf.insert_json5("connect/endpoints", json.dumps([ep]))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    with zenoh.open(conf) as session:
+        deadline = time.monotonic() + 10
+        replies = []
+        while not replies and time.monotonic() < deadline:
+            request = {"run": 1, "controller": "hil/picky/alive/controller/x", "descriptor": {**desc, "dt": 0.0}}
+            replies = list(session.get("hil/picky/run", payload=msgpack.packb(request), timeout=2.0))
+        assert replies and replies[0].err is not None
+        assert "refused: dt=0.0 must be > 0" in replies[0].err.payload.to_bytes().decode()
+        replies = list(session.get("hil/picky/run", payload=b"\x00garbage", timeout=2.0))
+        assert "refused" in replies[0].err.payload.to_bytes().decode()
+    assert robot.poll() is None
+
+
+def test_a_second_controller_is_refused_while_a_run_goes_on(stop_all):
+    ep = endpoint()
+    robot = start("robot", "--id", "busy", "--listen", ep)
+    stop_all.append(robot)
+    first = start("controller", "--id", "busy", "--scenario", "ch5-lemniscate", "--mode", "tt", "--clock",
+                  "realtime", "--set", "T=6", "--connect", ep)
+    stop_all.append(first)
+    time.sleep(3.0)
+    r = hil("controller", "--id", "busy", "--scenario", "ch4-circle", "--mode", "tt", "--connect", ep)
+    assert r.returncode == 1 and "refused: busy with another run" in r.stderr
+    first.communicate(timeout=30)
+    assert first.returncode == 0
+
+
+def test_a_controller_started_before_its_robot_waits_for_it(stop_all):
+    ep = endpoint()
+    ctrl = start("controller", "--id", "late", "--scenario", "ch4-circle", "--mode", "tt", "--set", "T=2",
+                 "--json", "--connect", ep)
+    stop_all.append(ctrl)
+    time.sleep(2.0)
+    stop_all.append(start("robot", "--id", "late", "--listen", ep))
+    out, err = ctrl.communicate(timeout=60)
+    assert ctrl.returncode == 0, err[-2000:]
+    assert_same_figures(json.loads(out)["runs"], sim_figures("ch4-circle", "tt", [("T", 2.0)]))
+
+
+def test_a_lost_lockstep_controller_stops_the_robot_and_another_may_take_over(stop_all):
+    ep = endpoint()
+    robot = start("robot", "--id", "relay", "--listen", ep, "--give-up", "20")
+    stop_all.append(robot)
+    ctrl = start("controller", "--id", "relay", "--scenario", "ch5-lemniscate", "--mode", "ca", "--connect", ep)
+    stop_all.append(ctrl)
+    time.sleep(4.0)
+    ctrl.kill()
+    r = hil("controller", "--id", "relay", "--scenario", "ch4-circle", "--mode", "tt", "--json", "--connect", ep)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert_same_figures(json.loads(r.stdout)["runs"], sim_figures("ch4-circle", "tt"))
+    robot.terminate()
+    _, err = robot.communicate(timeout=30)
+    assert "the controller vanished during run" in err and "commanded zero velocity" in err
+
+
+@pytest.mark.parametrize("args, message", [
+    (["robot", "--id", "a*"], "'a*' is not a robot id"),
+    (["robot", "--runs", "0"], "'0' must be at least 1"),
+    (["robot", "--robot", "arcos+tcp://x:1"], "'arcos+tcp://x:1': only the in-process twin"),
+    (["controller", "--scenario", "ch4-circle", "--cfg", "nonsense"], "--cfg 'nonsense' is not of the form"),
+    (["controller", "--scenario", "ch4-circle", "--set", "dt=0"], "dt=0 must be > 0"),
+    (["demo", "--zeta", "2"], "zeta '2' must be in (0, 1)"),
+    (["demo", "--scenario", "nosuch"], "unknown scenario 'nosuch'"),
+])
+def test_bad_agent_arguments_exit_2_and_name_the_value(args, message):
+    r = hil(*args, timeout=60)
+    assert r.returncode == 2 and message in r.stderr, r.stderr[-2000:]

@@ -15,7 +15,8 @@ def test_realtime_run_keeps_time_and_matches_lockstep():
     lockstep = sim_figures("ch5-lemniscate", "ca", [("T", T)], zetas=[0.8])
     for rt, ls in zip(runs, lockstep):
         assert rt["clock"] == "realtime"
-        assert abs(rt["wall_time_s"] - T) <= 0.02 * T, rt["wall_time_s"]
+        assert abs(rt["wall_time_s"] - T) <= 0.02 * T, rt["wall_time_s"]  # the robot's own span
+        assert rt["sample_lateness_ms"]["p99"] < 0.2 * 1e3 * ls["dt"]  # samples are taken on time
         assert rt["max_err_second_half"] <= 0.05
         for key in ("tx_sensor", "tx_actuator"):
             assert abs(rt[key] - ls[key]) <= 0.1 * ls[key], (rt["label"], key, rt[key], ls[key])
