@@ -3,10 +3,10 @@
 For each run it sends the run descriptor to the robot agent (a query on ``hil/<id>/run``), steps
 the controller agent on the run's clock, collects the robot agent's figures, merges them with its
 own and publishes the result on ``hil/<id>/telemetry/figures``. In lockstep the two agents advance
-step by step with ticks. In real time the robot samples on its wall clock; the controller's clock
-starts when the robot's acceptance arrives (so the two differ by that reply's one-way latency, and
-no clock synchronisation is needed), and it takes step k = round(now / dt) as soon as a state falls
-due, or at (k + 1/2) dt if none does (sensor-side mode, a late sample).
+step by step with ticks. In real time the robot samples on its wall clock; the controller
+places the robot's time axis on its own clock from the states' time stamps (no clock
+synchronisation), and takes step k = round(robot time / dt) as soon as a state falls due, or at
+robot time (k + 1/2) dt if none does (sensor-side mode, a late sample).
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ from hil.zenoh_transport import ZenohTransport
 from netem import Channel
 
 log = logging.getLogger("hil.controller")
+OFFSET_WINDOW = 500  # states over which the real-time clock offset is the minimum
 ROBOT_SUMMARY_KEYS = {"tx_sensor", "sent", "ise", "max_err_first_half", "max_err_second_half",
                       "max_heading_err_first_half", "max_heading_err_second_half", "l2_u", "clamped",
                       "dropped", "dropped_ticks", "netem", "wall_time_s"}
@@ -82,7 +83,7 @@ class ControllerNode:
         transport = ZenohTransport(
             self.session, run_id, [keys.cmd(self.id), keys.tick(self.id, "controller")],
             {state: (StateMsg, Channel(desc.delay_sc))}, [] if clock else [keys.tick(self.id, "robot")],
-            clock=clock.now if clock else None)
+            clock=clock.now if clock else None, timed=[state] if clock else [])
         agent = ControllerAgent(desc, transport, self.id)
         try:
             self._start(run_id, desc)
@@ -135,11 +136,18 @@ class ControllerNode:
             transport.publish(keys.tick(rid, "controller"), TickMsg(k, agent.seq), k * agent.desc.dt)
 
     def _realtime(self, agent: ControllerAgent, transport: ZenohTransport, clock: RealtimeClock) -> None:
+        """Step k = round(robot time / dt) as soon as a state falls due, or at robot time (k + 1/2) dt.
+
+        Robot time is this clock minus ``offset``, the smallest (arrival - sample time) of the
+        recent states: the clocks' offset plus the smallest one-way latency, estimated from the
+        states themselves, so nothing depends on when either clock started, and slow drift is
+        followed.
+        """
         dt, state, n = agent.desc.dt, keys.state(self.id), agent.desc.steps
-        last_state = 0.0
-        k = 0
+        ages = transport.ages[state]
+        offset, last_state, k = 0.0, 0.0, 0
         while k < n:
-            deadline = (k + 0.5) * dt
+            deadline = (k + 0.5) * dt + offset
             while (now := clock.now()) < deadline:
                 due = transport.next_delivery(state)
                 if due is not None and due <= now:
@@ -148,10 +156,10 @@ class ControllerNode:
             now = clock.now()
             due = transport.next_delivery(state)
             if due is not None and due <= now:
-                last_state = now
+                offset, last_state = min(ages[-OFFSET_WINDOW:]), now
                 # steps the state came too late for go by without it; it is taken at its own step
-                for skipped in range(k, min(n - 1, max(k, round(now / dt)))):
-                    agent.step(skipped, now=(skipped + 0.5) * dt - 1e-6)
+                for skipped in range(k, min(n - 1, max(k, round((now - offset) / dt)))):
+                    agent.step(skipped, now=(skipped + 0.5) * dt + offset - 1e-6)
                     k = skipped + 1
             agent.step(k, now=now)
             k += 1
