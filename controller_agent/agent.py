@@ -29,6 +29,8 @@ from hil.references import make_reference
 from hil.transport import Transport
 from hil.triggers import LyapunovTrigger, norm
 
+SENT_KEPT = 1000  # commands whose send times are kept for matching echoed sequence numbers
+
 @dataclass
 class ControllerTrace:
     """Times of the control updates [s] and step indices of the commands sent."""
@@ -60,14 +62,16 @@ class ControllerAgent:
                                         adaptive=desc.adaptation, box=tuple(desc.projection))
         self.trigger = LyapunovTrigger(desc.zeta, self.gains.c1, self.gains.c2)
         self.compensator = AuxiliaryCompensator(self.gains.kappa1) if desc.compensation == "eta" else None
-        self.predictor = (StatePredictor(model, tuple(desc.gain("predictor")), desc.delay_ca)
+        tau_ca = desc.nominal_delay("ca")
+        self.predictor = (StatePredictor(model, tuple(desc.gain("predictor")), tau_ca)
                           if desc.compensation == "predictor" else None)
         # the actuator delay the controller models: the plant receives u^ET(t - modelled_delay)
-        self.modelled_delay = desc.delay_ca if desc.compensation != "none" else 0.0
+        self.modelled_delay = tau_ca if desc.compensation != "none" else 0.0
         self.latest: StateMsg | None = None
         self.u_et: tuple[float, float] = (0.0, 0.0)
         self.history: deque = deque([(-math.inf, (0.0, 0.0))])  # (send time, u^ET)
         self.seq = 0
+        self.sent_at: dict[int, float] = {}  # send time [s] of the last SENT_KEPT commands, by seq
         self.dropped: Counter = Counter()
         self.control_updates = 0
         self.j_positive_steps = 0
@@ -90,7 +94,7 @@ class ControllerAgent:
         if fresh:
             if self.predictor:
                 for m in fresh:
-                    self.predictor.measure(t, m.t, m.q + m.nu)
+                    self.predictor.measure(t, self._prediction_time(m), m.q + m.nu)
             self.latest = fresh[-1]
             self._update(k, t)
         if self.compensator and self.latest:
@@ -98,6 +102,17 @@ class ControllerAgent:
                                   self.held_at(t - self.modelled_delay))
         if self.predictor:
             self.predictor.step(t, self.desc.dt, self.u_et)
+
+    def _prediction_time(self, m: StateMsg) -> float:
+        """When, on this controller's time axis, the prediction matching sample m was made.
+
+        ``measured``: the sample was taken ``m.hold`` after command ``m.cmd_seq`` took effect at the
+        robot, and x-hat at that command's send time predicted the moment it would take effect, so
+        the match is send time + hold: no clock synchronisation, and each delay as it was.
+        ``constant``: sample time minus the nominal actuator delay (exact for constant delays).
+        """
+        sent = self.sent_at.get(m.cmd_seq) if self.desc.predictor_age == "measured" else None
+        return sent + m.hold if sent is not None else m.t - self.modelled_delay
 
     def held_at(self, when: float) -> tuple[float, float]:
         """The command u^ET held at time ``when`` [s] (zero before the first).
@@ -118,7 +133,7 @@ class ControllerAgent:
     def _update(self, k: int, t: float) -> None:
         q, nu = self._state()
         shift = self.predictor is not None and self.desc.predictor_reference == "shifted"
-        ref = self.reference.sample(t + self.desc.delay_ca if shift else t)
+        ref = self.reference.sample(t + self.modelled_delay if shift else t)
         if self._previous:
             out, nu_prev, u_plant, t_prev = self._previous
             self.law.adapt(out, nu_prev, u_plant, t - t_prev)
@@ -144,6 +159,8 @@ class ControllerAgent:
     def _send(self, k: int, t: float, out: LawOutput) -> None:
         u = self.u_et = out.u
         self.history.append((t, u))
+        self.sent_at[self.seq] = t
+        self.sent_at.pop(self.seq - SENT_KEPT, None)
         msg = CommandMsg(self.seq, t, u, norm(self.law.theta_hat), norm(self.law.g_hat()), out.err.alpha1)
         self.transport.publish(self.cmd_key, msg, t)
         self.seq += 1

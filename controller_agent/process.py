@@ -27,10 +27,10 @@ from hil.descriptor import RunDescriptor
 from hil.messages import StateMsg, TickMsg
 from hil.zenoh_session import SessionUnavailable, close_session, open_session
 from hil.zenoh_transport import ZenohTransport
-from netem import Channel
 
 log = logging.getLogger("hil.controller")
 OFFSET_WINDOW = 500  # states over which the real-time clock offset is the minimum
+POLL = 0.2  # [s]
 ROBOT_SUMMARY_KEYS = {"tx_sensor", "sent", "ise", "max_err_first_half", "max_err_second_half",
                       "max_heading_err_first_half", "max_heading_err_second_half", "l2_u", "clamped",
                       "dropped", "dropped_ticks", "netem", "wall_time_s"}
@@ -82,7 +82,7 @@ class ControllerNode:
         state = keys.state(self.id)
         transport = ZenohTransport(
             self.session, run_id, [keys.cmd(self.id), keys.tick(self.id, "controller")],
-            {state: (StateMsg, Channel(desc.delay_sc))}, [] if clock else [keys.tick(self.id, "robot")],
+            {state: (StateMsg, desc.channel("sc"))}, [] if clock else [keys.tick(self.id, "robot")],
             clock=clock.now if clock else None, timed=[state] if clock else [])
         agent = ControllerAgent(desc, transport, self.id)
         try:
@@ -145,7 +145,13 @@ class ControllerNode:
         """
         dt, state, n = agent.desc.dt, keys.state(self.id), agent.desc.steps
         ages = transport.ages[state]
-        offset, last_state, k = 0.0, 0.0, 0
+        # the robot always sends its first sample: it places the robot's time axis before any step
+        first = time.monotonic() + self.timeout
+        while transport.next_delivery(state) is None:
+            if time.monotonic() > first or not self.robot_alive():
+                raise self._lost(f"sent no state for {self.timeout:g} s")
+            transport.wait(POLL)
+        offset, last_state, k = min(ages), clock.now(), 0
         while k < n:
             deadline = (k + 0.5) * dt + offset
             while (now := clock.now()) < deadline:

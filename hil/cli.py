@@ -97,6 +97,9 @@ def _run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--zeta", type=_zetas, help="trigger parameter(s), comma-separated, each in (0, 1)")
     p.add_argument("--delay-sc", type=_seconds, metavar="S", help="robot-to-controller delay [s]")
     p.add_argument("--delay-ca", type=_seconds, metavar="S", help="controller-to-robot delay [s]")
+    p.add_argument("--netem-sc", metavar="SPEC", help='robot-to-controller impairments, as tc netem writes them, '
+                   'e.g. "delay 100ms 10ms loss 1%%" (docs/netem.md)')
+    p.add_argument("--netem-ca", metavar="SPEC", help="controller-to-robot impairments (as --netem-sc)")
     p.add_argument("--set", type=_assignment, action="append", default=[], metavar="KEY=VALUE",
                    help="override a run key in every run, e.g. T=30 or gains.c2=[4,4] (docs/scenarios.md)")
     p.add_argument("--seed", type=int, help="seed of every random source")
@@ -178,8 +181,8 @@ def cmd_scenarios(args) -> int:
 def _scenario(args, name: str):
     """The scenario with the command line's overrides applied, validated."""
     overrides = list(args.set)
-    for key, value in (("delay_sc", args.delay_sc), ("delay_ca", args.delay_ca), ("seed", args.seed),
-                       ("clock", getattr(args, "clock", None))):
+    for key, value in (("delay_sc", args.delay_sc), ("delay_ca", args.delay_ca), ("netem_sc", args.netem_sc),
+                       ("netem_ca", args.netem_ca), ("seed", args.seed), ("clock", getattr(args, "clock", None))):
         if value is not None:
             overrides.append((key, value))
     scenario = scenarios.load(name, overrides, mode=args.mode, zetas=args.zeta)

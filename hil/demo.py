@@ -23,6 +23,7 @@ def free_port() -> int:
 def _forwarded(args) -> list[str]:
     out = []
     for flag, value in (("--mode", args.mode), ("--delay-sc", args.delay_sc), ("--delay-ca", args.delay_ca),
+                        ("--netem-sc", args.netem_sc), ("--netem-ca", args.netem_ca),
                         ("--seed", args.seed), ("--clock", args.clock), ("--timeout", args.timeout)):
         if value is not None:
             out += [flag, str(value)]

@@ -8,12 +8,15 @@ scenario of its own. ``RunDescriptor.from_dict`` validates every field and raise
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from hil.errors import ConfigError
 from hil.models import RobotModel, make_model
 from hil.references import KINDS as REFERENCE_KINDS
+from netem import Channel, Spec, parse
 
 MODES = ("tt", "ca", "sc")
 COMPENSATIONS = ("none", "eta", "predictor")
@@ -22,10 +25,6 @@ PREDICTOR_REFERENCES = ("shifted", "unshifted")
 PLANTS = ("torque", "velocity")
 CLOCKS = ("lockstep", "realtime")
 SCHEMES = ("etac",)
-
-
-class ConfigError(ValueError):
-    """A bad scenario, option or descriptor value; the message names it."""
 
 
 @dataclass(frozen=True)
@@ -45,8 +44,11 @@ class RunDescriptor:
     adaptation : integrate the adaptive laws (false: known parameters, section 5.4)
     compensation : ``none``, ``eta`` (5.14) or ``predictor`` (5.42)
     predictor_reference : compare the prediction with q_r(t + tau_ca) (``shifted``) or q_r(t)
+    predictor_age : match measurements with predictions by their ``measured`` age (echoed
+        command sequence numbers) or by the ``constant`` nominal delays
     sensor_trigger : ``hold`` (tracking-error hold, default) or ``literal`` (printed triggers)
-    delay_sc, delay_ca : constant one-way delays robot-to-controller and back [s]
+    delay_sc, delay_ca : constant one-way delays robot-to-controller and back [s] (shorthands)
+    netem_sc, netem_ca : each direction's netem spec (netem.spec), emulated at its receiver
     projection : box factors (lo, hi) that keep G-hat within lo..hi times nominal
     sensor_noise : standard deviations of the twin's measurement noise (x, y, theta, v, w)
     plant_step : largest RK4 step of the plant integration [s]
@@ -69,9 +71,12 @@ class RunDescriptor:
     adaptation: bool = True
     compensation: str = "none"
     predictor_reference: str = "shifted"
+    predictor_age: str = "measured"
     sensor_trigger: str = "hold"
     delay_sc: float = 0.0
     delay_ca: float = 0.0
+    netem_sc: str = ""
+    netem_ca: str = ""
     projection: tuple = (0.5, 2.0)
     sensor_noise: tuple = (0.0, 0.0, 0.0, 0.0, 0.0)
     plant_step: float = 0.005
@@ -86,6 +91,23 @@ class RunDescriptor:
         """The plant model; ``nominal`` drops the time-varying uncertainty (the controller's view)."""
         params = {k: v for k, v in self.plant.items() if k != "model"}
         return make_model(self.plant["model"], {**params, "uncertain": self.uncertainty and not nominal})
+
+    def netem(self, direction: str) -> Spec:
+        """The effective netem spec of direction ``sc`` or ``ca``: netem_x, with delay_x as its delay."""
+        spec = parse(getattr(self, f"netem_{direction}"), f"netem_{direction}")
+        shorthand = getattr(self, f"delay_{direction}")
+        if shorthand and (spec.delay or spec.jitter):
+            raise ConfigError(f"delay_{direction}={shorthand!r} and netem_{direction} both set a delay: give it once")
+        return dataclasses.replace(spec, delay=shorthand) if shorthand else spec
+
+    def nominal_delay(self, direction: str) -> float:
+        """The direction's nominal one-way delay [s]: what the compensator and predictor assume."""
+        return self.netem(direction).delay
+
+    def channel(self, direction: str) -> Channel:
+        """A fresh emulated channel for ``direction``, seeded from the run's seed."""
+        digest = hashlib.sha256(f"{self.seed}:{direction}".encode()).digest()
+        return Channel(self.netem(direction), int.from_bytes(digest[:8], "big"))
 
     def gain(self, name: str):
         """A gain with its default for this plant."""
@@ -118,6 +140,7 @@ class RunDescriptor:
         _choice("compensation", self.compensation, COMPENSATIONS)
         _choice("sensor_trigger", self.sensor_trigger, SENSOR_TRIGGERS)
         _choice("predictor_reference", self.predictor_reference, PREDICTOR_REFERENCES)
+        _choice("predictor_age", self.predictor_age, ("measured", "constant"))
         _choice("clock", self.clock, CLOCKS)
         _choice("scheme", self.scheme, SCHEMES)
         _number("dt", self.dt, lo=0.0)
@@ -129,6 +152,8 @@ class RunDescriptor:
             _number("zeta", self.zeta, lo=0.0, hi=1.0)
         for name in ("delay_sc", "delay_ca"):
             _number(name, getattr(self, name), lo=0.0, closed=True)
+        for direction in ("sc", "ca"):
+            self.netem(direction)
         self._validate_plant()
         self._validate_vectors()
         self._validate_reference()

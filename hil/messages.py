@@ -22,13 +22,19 @@ class StateMsg:
     """A sample of the robot: sent on the sensor channel.
 
     seq : sequence number; t : sample time on the robot's clock [s];
-    q : (x [m], y [m], theta [rad]); nu : (v [m/s], w [rad/s]).
+    q : (x [m], y [m], theta [rad]); nu : (v [m/s], w [rad/s]);
+    cmd_seq : sequence number of the command the robot held at the sample (-1: none yet);
+    hold : how long it had held it [s], on the robot's clock. With the time the controller sent
+    that command, on its own clock, these give the sample's place on the controller's time axis
+    without synchronised clocks (the predictor's measured age).
     """
 
     seq: int
     t: float
     q: Vec
     nu: Vec
+    cmd_seq: int = -1
+    hold: float = 0.0
     version: int = SCHEMA_VERSION
 
 

@@ -48,21 +48,20 @@ class StatePredictor:
     _history: deque = field(default_factory=deque, repr=False)
     _last_sample: float = field(default=0.0, repr=False)
 
-    def measure(self, t: float, sample_time: float, x: Sequence[float]) -> None:
-        """Correct x-hat with a measurement x = (q, nu) sampled at ``sample_time`` [s], received at t [s].
-
-        t - sample_time is the measurement's age (exact in lockstep).
-        """
+    def measure(self, t: float, match: float, x: Sequence[float]) -> None:
+        """Correct x-hat at time t [s] with a measurement x = (q, nu) whose matching prediction is
+        x-hat(``match``) (the controller's time at which x-hat predicted the sampled instant: the
+        sample time minus tau_ca for constant delays; ControllerAgent measures it)."""
         if self.x_hat is None:
             self.x_hat = tuple(x)
-            self._history.append((sample_time - self.tau_ca, self.x_hat))
-            self._last_sample = sample_time
+            self._history.append((match, self.x_hat))
+            self._last_sample = match
             return
-        past = self._prediction_at(sample_time - self.tau_ca)
+        past = self._prediction_at(match)
         eps = [p - m for p, m in zip(past, x)]
         eps[2] = wrap(eps[2])
-        h = min(sample_time - self._last_sample, (t - sample_time) + self.tau_ca)
-        self._last_sample = sample_time
+        h = max(0.0, min(match - self._last_sample, t - match))
+        self._last_sample = match
         self.x_hat = tuple(a - (1.0 - math.exp(-k * h)) * e for a, k, e in zip(self.x_hat, self.gains, eps))
 
     def step(self, t: float, dt: float, u: Sequence[float]) -> None:

@@ -21,7 +21,13 @@ GENERIC = [("control_updates", ""), ("tx_sensor", ""), ("tx_actuator", ""), ("us
            ("usage_actuator_pct", ""), ("ise", ""), ("max_err_first_half", ""), ("max_err_second_half", ""),
            ("l2_u", "")]
 EVENTS = [("iet_min", ""), ("iet_mean", ""), ("iet_max", ""), ("j_positive_steps", ""),
-          ("projection_steps", ""), ("clamped_commands", "")]
+          ("projection_steps", ""), ("clamped_commands", ""), ("netem_lost", "")]
+
+
+def _value(fig: dict, key: str):
+    if key == "netem_lost":  # messages netem dropped, robot-to-controller / controller-to-robot
+        return "/".join(str(sum(fig["netem"][d]["dropped"].values())) for d in ("sc", "ca"))
+    return fig[key]
 
 
 def _cell(value) -> str:
@@ -58,11 +64,12 @@ def table(scenario: Scenario, figures: list[dict]) -> str:
         rows.append([fig["label"] or fig["mode"], fig["mode"], _cell(fig["zeta"])] + [_cell(fig[k]) for k, _ in cols])
         if spec.thesis:
             rows.append(["  thesis", "", ""] + [_cell(spec.thesis.get(k)) for k, _ in cols])
-    events = [[fig["label"] or fig["mode"]] + [_cell(fig[k]) for k, _ in EVENTS] for fig in figures]
+    events = [[fig["label"] or fig["mode"]] + [_cell(_value(fig, k)) for k, _ in EVENTS] for fig in figures]
     title = f"{scenario.name}: {scenario.title}"
     source = f"({scenario.source})" if scenario.source else ""
-    note = ("Delays are emulated per message (netem at the receiver), not per packet. "
+    note = ("Delays and losses are emulated per message (netem at the receiver), not per packet. "
             "iet: inter-event times [s]; j_positive_steps: control updates at which the error-free part "
-            "of J was already > 0; projection_steps: updates at which the projection kept G-hat in its box.")
+            "of J was already > 0; projection_steps: updates at which the projection kept G-hat in its box; "
+            "netem_lost: messages netem dropped, robot-to-controller/controller-to-robot.")
     return "\n".join([title, source, "", _grid(head, rows), "", _grid([["run"] + [k for k, _ in EVENTS]], events),
                       "", note])

@@ -13,7 +13,6 @@ from controller_agent.agent import ControllerAgent, ControllerTrace
 from hil import keys, metrics
 from hil.descriptor import RunDescriptor
 from hil.transport import InMemoryTransport
-from netem import Channel
 from robot_agent.adapters.twin import TwinAdapter
 from robot_agent.agent import RobotAgent, RobotTrace
 
@@ -37,7 +36,7 @@ class RunResult:
 def run(desc: RunDescriptor) -> RunResult:
     """Run one descriptor to the end with the twin in-process."""
     sc, ca = keys.state(ROBOT_ID), keys.cmd(ROBOT_ID)
-    channels = {sc: Channel(desc.delay_sc), ca: Channel(desc.delay_ca)}
+    channels = {sc: desc.channel("sc"), ca: desc.channel("ca")}
     transport = InMemoryTransport(channels)
     adapter = TwinAdapter.for_run(desc)
     # the robot agent gets the descriptor as plain data, as it would over the network

@@ -10,7 +10,14 @@ from __future__ import annotations
 
 from typing import Any, Protocol
 
+from hil import messages
 from netem import Channel
+
+
+def wire_size(msg: Any) -> int:
+    """The size [bytes] netem's rate charges a message: its msgpack form (with run id 0), so that
+    in-process and Zenoh runs charge the same."""
+    return len(messages.encode(msg, 0))
 
 
 class Transport(Protocol):
@@ -30,7 +37,8 @@ class InMemoryTransport:
         self.channels = channels
 
     def publish(self, key: str, msg: Any, t: float) -> None:
-        self.channels[key].offer(msg, t)
+        channel = self.channels[key]
+        channel.offer(msg, t, wire_size(msg) if channel.spec.rate else 0)
 
     def poll(self, key: str, now: float) -> list:
         return self.channels[key].due(now)

@@ -21,6 +21,7 @@ import zenoh
 
 from hil import messages
 from hil.messages import TickMsg
+from hil.transport import wire_size
 from netem import Channel
 
 log = logging.getLogger(__name__)
@@ -175,7 +176,7 @@ class ZenohTransport:
             self._contiguous[key] += 1
         if key in self.ages:
             self.ages[key].append(arrival - msg.t)
-        channel.offer(msg, msg.t if arrival is None else arrival)
+        channel.offer(msg, msg.t if arrival is None else arrival, wire_size(msg) if channel.spec.rate else 0)
 
     def _drop(self, key: str, reason: str) -> None:
         self.dropped[key][reason] += 1

@@ -1,9 +1,11 @@
 """Message-level network emulation, applied at the receiving side of each channel direction.
 
-For now one stage: a constant delay (``Channel``). tc-netem's other impairments come in a later
-issue; they plug into the same ``Channel.offer`` / ``Channel.due`` seam.
+``Channel`` emulates one direction with tc-netem's impairments (delay, jitter and its
+distribution, loss random / state / gemodel, duplicate, reorder with gap, rate, limit, seed),
+written as netem writes them (``netem.spec.parse``). docs/netem.md has the semantics.
 """
 
 from netem.channel import Channel
+from netem.spec import Spec, parse
 
-__all__ = ["Channel"]
+__all__ = ["Channel", "Spec", "parse"]

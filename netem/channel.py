@@ -1,60 +1,139 @@
-"""One emulated channel direction (receiving side).
+"""One emulated channel direction, at its receiving side.
 
-A message offered at its arrival time t_a (its virtual send time in lockstep) is delivered at
-t_a + delay; the control loop sees it at the first sampling instant at or after that time. At
-a step boundary the due messages come out ordered by sequence number, never in the order
-callbacks happened to run.
+A message offered at its arrival time a (its virtual send time in lockstep, the receiver's clock in
+real time) goes through netem's steps in netem's order: duplicate (a copy goes through the rest on
+its own), loss, queue limit, reorder/gap (a reordered message is sent at once), delay with jitter,
+rate (serialisation behind the message ahead of it), in-order. It is delivered at its time to send;
+the control loop sees it at the first step boundary at or after that time, where the due messages
+come out ordered by sequence number, never in the order callbacks ran. It is message-level: a
+message is one packet, whatever its size (docs/netem.md).
 """
 
 from __future__ import annotations
 
+import bisect
 import heapq
-from dataclasses import dataclass, field
+import math
+from collections import Counter
 from typing import Any
 
 from hil.clock import at_or_before
+from hil.metrics import percentiles
+from netem import impairments as imp
+from netem.spec import Spec, parse
 
 
-
-@dataclass
 class Channel:
-    """Constant-delay stage of one direction.
+    """The emulation of one direction.
 
     Parameters
     ----------
-    delay : one-way delay added at the receiver [s], >= 0
+    spec : a parsed Spec or netem words, e.g. ``"delay 100ms 10ms loss 1%"``
+    seed : seed of the channel's random streams, unless the spec has its own ``seed``
     """
 
-    delay: float = 0.0
-    offered: int = 0
-    delivered: int = 0
-    _queue: list = field(default_factory=list, repr=False)
-    _order: int = 0
+    def __init__(self, spec: Spec | str = "", seed: int = 0):
+        self.seed = seed
+        self.offered = self.delivered = self.duplicated = self.reordered = 0
+        self.dropped: Counter = Counter()
+        self.delays: list[float] = []
+        self._queue: list = []  # heap of (time to send, arrival order, message)
+        self._times: list[float] = []  # sorted times to send of the queued messages
+        self._order = 0
+        self._max_delivered = -1
+        self._tail = -math.inf  # time to send of the last message enqueued
+        self._changes = 0
+        self.set_spec(spec)
 
-    def __post_init__(self) -> None:
-        if not self.delay >= 0.0:
-            raise ValueError(f"delay must be >= 0 s, got {self.delay!r}")
+    def set_spec(self, spec: Spec | str) -> None:
+        """Replace the impairments (live change): messages in flight keep their times."""
+        spec = parse(spec) if isinstance(spec, str) else spec
+        self.spec = spec
+        seed = spec.seed if spec.seed is not None else self.seed
+        tag = f":{self._changes}" if self._changes else ""
+        self._changes += 1
+        self._delay = imp.Delay(spec.delay, spec.jitter, spec.delay_corr, spec.distribution, imp.stream(seed, "delay" + tag))
+        self._loss = imp.make_loss(spec.loss, imp.stream(seed, "loss" + tag))
+        self._duplicate = imp.Bernoulli(spec.duplicate, spec.duplicate_corr, imp.stream(seed, "duplicate" + tag))
+        self._reorder = imp.Bernoulli(spec.reorder, spec.reorder_corr, imp.stream(seed, "reorder" + tag))
+        self._gap_counter = 0
 
-    def offer(self, msg: Any, arrival: float) -> None:
-        """Accept a message that arrived at time ``arrival`` [s]; it must have a ``seq``."""
+    @property
+    def delay(self) -> float:
+        """The nominal one-way delay [s] (netem's ``delay`` without jitter)."""
+        return self.spec.delay
+
+    def offer(self, msg: Any, arrival: float, size: int = 0) -> None:
+        """Accept a message (with a ``seq``) that arrived at ``arrival`` [s]; ``size`` in bytes."""
         self.offered += 1
+        copies = 1 + (1 if self._duplicate() else 0)
+        if self._loss is not None and self._loss():
+            copies -= 1
+        if copies == 0:
+            self.dropped["loss"] += 1
+            return
+        if copies == 2:
+            self.duplicated += 1
+        for _ in range(copies):
+            self._enqueue(msg, arrival, size)
+
+    def _enqueue(self, msg: Any, arrival: float, size: int) -> None:
+        spec = self.spec
+        if len(self._times) - bisect.bisect_right(self._times, arrival) >= spec.limit:
+            self.dropped["limit"] += 1
+            return
+        if spec.gap and self._gap_counter >= spec.gap - 1 and self._reorder():
+            send, self._gap_counter = arrival, 0  # reordered: sent at once, ahead of the queue
+        else:
+            self._gap_counter += 1
+            delay, start = self._delay.sample(), arrival
+            if spec.rate:
+                if self._tail > arrival:  # serialised behind the message ahead of it
+                    delay, start = max(0.0, delay - (self._tail - arrival)), self._tail
+                delay += self._wire_bytes(size) * 8.0 / spec.rate
+            send = start + delay
+            if spec.inorder:
+                send = max(send, self._tail)
+        self._tail = max(self._tail, send) if spec.rate or spec.inorder else send
         self._order += 1
-        heapq.heappush(self._queue, (arrival + self.delay, self._order, msg))
+        heapq.heappush(self._queue, (send, self._order, msg, arrival))
+        bisect.insort(self._times, send)
+
+    def _wire_bytes(self, size: int) -> int:
+        spec = self.spec
+        n = size + spec.packet_overhead
+        if spec.cell_size:
+            n = math.ceil(n / spec.cell_size) * (spec.cell_size + spec.cell_overhead)
+        return n
 
     def due(self, now: float) -> list:
-        """Messages whose delivery time is at or before ``now`` [s], by sequence number."""
+        """Messages whose time to send is at or before ``now`` [s], by sequence number."""
         out = []
         while self._queue and at_or_before(self._queue[0][0], now):
-            out.append(heapq.heappop(self._queue)[2])
+            send, order, msg, arrival = heapq.heappop(self._queue)
+            if order < self._max_delivered:
+                self.reordered += 1
+            self._max_delivered = max(self._max_delivered, order)
+            self.delays.append(send - arrival)
+            out.append(msg)
+        del self._times[:len(out)]
         self.delivered += len(out)
         out.sort(key=lambda m: m.seq)
         return out
 
     def next_delivery(self) -> float | None:
-        """The earliest pending delivery time [s], or None."""
+        """The earliest pending time to send [s], or None."""
         return self._queue[0][0] if self._queue else None
 
     def stats(self) -> dict:
-        """What the stage did, for the run's figures."""
-        return {"offered": self.offered, "delivered": self.delivered, "delay_s": self.delay,
-                "in_flight": len(self._queue)}
+        """What the emulation did, for the run's figures (delays in ms)."""
+        d = self.delays
+        mean = sum(d) / len(d) if d else None
+        std = math.sqrt(sum((x - mean) ** 2 for x in d) / len(d)) if d else None
+        p50, p99 = percentiles(d)
+        ms = (lambda x: None if x is None else 1e3 * x)
+        return {"spec": self.spec.text(), "offered": self.offered, "delivered": self.delivered,
+                "dropped": dict(self.dropped), "duplicated": self.duplicated, "reordered": self.reordered,
+                "in_flight": len(self._queue),
+                "delay_ms": {"mean": ms(mean), "std": ms(std), "min": ms(min(d) if d else None),
+                             "p50": ms(p50), "p99": ms(p99), "max": ms(max(d) if d else None)}}

@@ -67,6 +67,7 @@ class RobotAgent:
         self.reference = make_reference(desc.reference, desc.initial_pose)
         self.held: CommandMsg | None = None
         self.u: tuple[float, float] = (0.0, 0.0)  # the input held at the robot, clamped
+        self.applied_at = 0.0  # when the held command was applied [s], robot clock
         self.seq = 0
         self.dropped: Counter = Counter()
         self.clamped = 0
@@ -80,7 +81,8 @@ class RobotAgent:
         self.trace.q.append(q)
         self.trace.q_ref.append(self.reference.sample(t).q)
         if self.sensor is None or self.sensor.should_send(t, q, nu, self.held):
-            self.transport.publish(self.state_key, StateMsg(self.seq, t, q, nu), t)
+            cmd_seq, hold = (self.held.seq, t - self.applied_at) if self.held else (-1, 0.0)
+            self.transport.publish(self.state_key, StateMsg(self.seq, t, q, nu, cmd_seq, hold), t)
             self.seq += 1
             self.trace.sent.append(k)
 
@@ -97,7 +99,7 @@ class RobotAgent:
             if reason:
                 self.dropped[reason] += 1
                 continue
-            self.held = msg
+            self.held, self.applied_at = msg, now
             self.u = self._clamp(msg.u)
             self.adapter.command(self.u)
 

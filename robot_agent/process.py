@@ -27,7 +27,6 @@ from hil.descriptor import ConfigError, RunDescriptor
 from hil.messages import CommandMsg, TickMsg
 from hil.zenoh_session import close_session, open_session
 from hil.zenoh_transport import ZenohTransport
-from netem import Channel
 from robot_agent.adapters.twin import TwinAdapter
 from robot_agent.agent import RobotAgent
 
@@ -138,7 +137,7 @@ class RobotNode:
             ticks = [] if clock else [keys.tick(rid, "controller")]
             transport = ZenohTransport(
                 self.session, request.run, [keys.state(rid), keys.tick(rid, "robot")],
-                {keys.cmd(rid): (CommandMsg, Channel(desc.delay_ca))}, ticks,
+                {keys.cmd(rid): (CommandMsg, desc.channel("ca"))}, ticks,
                 clock=clock.now if clock else None, timed=[keys.cmd(rid)] if clock else [])
             adapter = TwinAdapter.for_run(desc)
             agent = RobotAgent(desc, adapter, transport, rid)

@@ -85,9 +85,13 @@ def load(name_or_path: str, overrides: Iterable[tuple[str, Any]] = (), mode: str
     name = data.get("name", Path(origin).stem)
     runs = [_merge(defaults, run, origin, i) for i, run in enumerate(raw_runs)]
     overrides = list(overrides)
+    given = {key for key, _ in overrides}
     for run, thesis in runs:
         for key, value in overrides:
             _set(run, key, value)
+        for d in ("sc", "ca"):  # a netem spec given now replaces the scenario's delay shorthand
+            if f"netem_{d}" in given and f"delay_{d}" not in given:
+                run[f"delay_{d}"] = 0.0
         if any(key not in ("seed", "clock") for key, _ in overrides):
             thesis.clear()  # the thesis's figures are for the runs as the scenario defines them
     if mode is not None:

@@ -7,7 +7,7 @@ from netem import Channel
 
 def _controller(name, overrides, mode):
     desc = [s.descriptor for s in scenarios.load(name, overrides, mode=mode).runs if s.descriptor.mode == mode][0]
-    transport = InMemoryTransport({keys.state("r1"): Channel(desc.delay_sc), keys.cmd("r1"): Channel(desc.delay_ca)})
+    transport = InMemoryTransport({keys.state("r1"): desc.channel("sc"), keys.cmd("r1"): desc.channel("ca")})
     return ControllerAgent(desc, transport), transport, desc
 
 

@@ -34,7 +34,7 @@ def pair():
 
 def test_lockstep_delivery_uses_the_virtual_send_time_and_sequence_order(pair, caplog):
     a, b = pair
-    rx = ZenohTransport(b, 5, [], {"t/state": (StateMsg, Channel(delay=0.1))}, ["t/tick"])
+    rx = ZenohTransport(b, 5, [], {"t/state": (StateMsg, Channel("delay 100ms"))}, ["t/tick"])
     raw = a.declare_publisher("t/state")
     time.sleep(0.3)
     raw.put(encode(StateMsg(3, 0.04, (0.0, 0.0, 0.0), (0.0, 0.0)), 5))

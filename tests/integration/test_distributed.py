@@ -149,3 +149,13 @@ def test_a_lost_lockstep_controller_stops_the_robot_and_another_may_take_over(st
 def test_bad_agent_arguments_exit_2_and_name_the_value(args, message):
     r = hil(*args, timeout=60)
     assert r.returncode == 2 and message in r.stderr, r.stderr[-2000:]
+
+
+def test_lockstep_under_netem_equals_hil_sim():
+    spec_sc, spec_ca = "delay 40ms 20ms loss 10% duplicate 2%", "delay 60ms 10ms 25% distribution normal loss gemodel 5% 30%"
+    r = hil("demo", "--scenario", "ch5-predictor-circle", "--mode", "sc", "--netem-sc", spec_sc,
+            "--netem-ca", spec_ca, "--json")
+    assert r.returncode == 0, r.stderr[-3000:]
+    runs = json.loads(r.stdout)["runs"]
+    assert all(run["netem"]["sc"]["dropped"].get("loss", 0) > 0 for run in runs)
+    assert_same_figures(runs, sim_figures("ch5-predictor-circle", "sc", [("netem_sc", spec_sc), ("netem_ca", spec_ca)]))

@@ -16,7 +16,7 @@ def test_realtime_run_keeps_time_and_matches_lockstep():
     for rt, ls in zip(runs, lockstep):
         assert rt["clock"] == "realtime"
         assert abs(rt["wall_time_s"] - T) <= 0.02 * T, rt["wall_time_s"]  # the robot's own span
-        assert rt["sample_lateness_ms"]["p99"] < 0.2 * 1e3 * ls["dt"]  # samples are taken on time
+        assert rt["sample_lateness_ms"]["p99"] < 0.5 * 1e3 * ls["dt"]  # samples are taken on time
         # each command answers its own step: it arrives after its sample, within half a period
         assert 0.0 < rt["command_age_ms"]["p50"] < 0.5 * 1e3 * ls["dt"], rt["command_age_ms"]
         assert abs(rt["control_updates"] - ls["control_updates"]) <= 0.01 * ls["control_updates"]

@@ -84,7 +84,7 @@ def test_lyapunov_decrease_wherever_j_is_not_positive(name, overrides):
             if s.descriptor.mode == "ca" and not s.descriptor.uncertainty][-1]
     desc = spec.descriptor
     assert not desc.uncertainty
-    chans = {keys.state("r1"): Channel(desc.delay_sc), keys.cmd("r1"): Channel(desc.delay_ca)}
+    chans = {keys.state("r1"): desc.channel("sc"), keys.cmd("r1"): desc.channel("ca")}
     transport = InMemoryTransport(chans)
     adapter = TwinAdapter(desc.model(), desc.initial_pose, desc.plant_step)
     robot, ctrl = RobotAgent(desc, adapter, transport), ControllerAgent(desc, transport)
