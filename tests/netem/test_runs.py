@@ -67,3 +67,8 @@ def test_the_spec_and_its_statistics_are_in_the_json(capsys):
     assert sc["delivered"] == 200 + sc["duplicated"] - sc["in_flight"]
     assert 15.0 <= sc["delay_ms"]["min"] and sc["delay_ms"]["max"] <= 25.0
     assert run["delay_sc"] == pytest.approx(0.02)
+
+
+def test_every_ch4_circle_run_stays_bounded_under_loss_on_both_channels():
+    for f in _figures("ch4-circle", [("netem_sc", "loss 10%"), ("netem_ca", "loss 10%")]):
+        assert f["netem"]["sc"]["dropped"]["loss"] > 0 and f["max_err_second_half"] <= 0.1, f["label"]
