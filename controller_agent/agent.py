@@ -33,7 +33,7 @@ SENT_KEPT = 1000  # commands whose send times are kept for matching echoed seque
 
 @dataclass
 class ControllerTrace:
-    """Times of the control updates [s] and step indices of the commands sent."""
+    """Times of the control updates [s] and the steps in which commands were sent."""
 
     t: list = field(default_factory=list)
     sent: list = field(default_factory=list)
@@ -78,9 +78,15 @@ class ControllerAgent:
         self._previous: tuple | None = None  # (output, nu, u at the plant, t) of the last update
         self.trace = ControllerTrace()
 
-    def step(self, k: int, now: float | None = None) -> None:
-        """Step k (t = k dt): receive what is due by ``now`` (default t, virtual time), maybe compute
-        and send, advance the compensator or predictor."""
+    def step(self, k: int) -> None:
+        """Step k in virtual time (t = k dt): receive what is due by t, maybe compute and send,
+        then advance the compensator or predictor over dt."""
+        self.receive(k)
+        self.advance(k)
+
+    def receive(self, k: int, now: float | None = None) -> None:
+        """Within step k (t = k dt): take the states due by ``now`` (default t) and, on a new one,
+        compute and maybe send. In real time it may run more than once in a step (a late state)."""
         t = k * self.desc.dt
         fresh = []
         for m in self.transport.poll(self.state_key, t if now is None else now):
@@ -97,6 +103,10 @@ class ControllerAgent:
                     self.predictor.measure(t, self._prediction_time(m), m.q + m.nu)
             self.latest = fresh[-1]
             self._update(k, t)
+
+    def advance(self, k: int) -> None:
+        """End of step k: advance the auxiliary system (5.14) or the predictor (5.42) over dt."""
+        t = k * self.desc.dt
         if self.compensator and self.latest:
             self.compensator.step(self.desc.dt, self.latest.q[2], self.law.g_hat(), self.u_et,
                                   self.held_at(t - self.modelled_delay))
@@ -144,7 +154,7 @@ class ControllerAgent:
             decision = self.trigger.evaluate((out.u[0] - self.u_et[0], out.u[1] - self.u_et[1]), out)
             self.j_positive_steps += decision.j0 > 0.0
             if self.desc.mode == "ca":
-                send = decision.fire or not self.trace.sent
+                send = decision.fire or self.seq == 0
         if send:
             self._send(k, t, out)
         self.trace.t.append(t)
@@ -161,13 +171,15 @@ class ControllerAgent:
         self.history.append((t, u))
         self.sent_at[self.seq] = t
         self.sent_at.pop(self.seq - SENT_KEPT, None)
-        msg = CommandMsg(self.seq, t, u, norm(self.law.theta_hat), norm(self.law.g_hat()), out.err.alpha1)
+        msg = CommandMsg(self.seq, t, u, norm(self.law.theta_hat), norm(self.law.g_hat()), out.err.alpha1,
+                         self.latest.seq)
         self.transport.publish(self.cmd_key, msg, t)
         self.seq += 1
-        self.trace.sent.append(k)
+        if not self.trace.sent or self.trace.sent[-1] != k:  # steps with a transmission
+            self.trace.sent.append(k)
 
     def summary(self) -> dict:
         """The controller side's figures of the run, as plain data (docs/metrics.md)."""
-        return {"control_updates": self.control_updates, "tx_actuator": len(self.trace.sent),
+        return {"control_updates": self.control_updates, "tx_actuator": self.seq,
                 "sent": list(self.trace.sent), "j_positive_steps": self.j_positive_steps,
                 "projection_steps": self.law.projection_steps, "dropped": dict(self.dropped)}

@@ -5,13 +5,14 @@ the controller agent on the run's clock, collects the robot agent's figures, mer
 own and publishes the result on ``hil/<id>/telemetry/figures``. In lockstep the two agents advance
 step by step with ticks. In real time the robot samples on its wall clock; the controller
 places the robot's time axis on its own clock from the states' time stamps (no clock
-synchronisation), and takes step k = round(robot time / dt) as soon as a state falls due, or at
-robot time (k + 1/2) dt if none does (sensor-side mode, a late sample).
+synchronisation); step k lasts until robot time (k + 1) dt, and each state is taken as soon as it
+falls due, in the step it belongs to.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import os
 import queue
 import time
@@ -33,7 +34,7 @@ OFFSET_WINDOW = 500  # states over which the real-time clock offset is the minim
 POLL = 0.2  # [s]
 ROBOT_SUMMARY_KEYS = {"tx_sensor", "sent", "ise", "max_err_first_half", "max_err_second_half",
                       "max_heading_err_first_half", "max_heading_err_second_half", "l2_u", "clamped",
-                      "dropped", "dropped_ticks", "netem", "wall_time_s"}
+                      "dropped", "dropped_ticks", "netem", "wall_time_s", "resent"}
 
 
 class RunFailed(Exception):
@@ -136,7 +137,10 @@ class ControllerNode:
             transport.publish(keys.tick(rid, "controller"), TickMsg(k, agent.seq), k * agent.desc.dt)
 
     def _realtime(self, agent: ControllerAgent, transport: ZenohTransport, clock: RealtimeClock) -> None:
-        """Step k = round(robot time / dt) as soon as a state falls due, or at robot time (k + 1/2) dt.
+        """Steps on the robot's time axis: step k lasts until robot time (k + 1) dt; a state is taken
+        as soon as it falls due, in the step it belongs to (the step in which it would fall due in
+        lockstep: sample time plus its emulated delay), or in the current step if that one has
+        passed. A late state thus never shifts the steps that follow.
 
         Robot time is this clock minus ``offset``, the smallest (arrival - sample time) of the
         recent states: the clocks' offset plus the smallest one-way latency, estimated from the
@@ -151,27 +155,23 @@ class ControllerNode:
             if time.monotonic() > first or not self.robot_alive():
                 raise self._lost(f"sent no state for {self.timeout:g} s")
             transport.wait(POLL)
-        offset, last_state, k = min(ages), clock.now(), 0
-        while k < n:
-            deadline = (k + 0.5) * dt + offset
-            while (now := clock.now()) < deadline:
-                due = transport.next_delivery(state)
-                if due is not None and due <= now:
-                    break
-                transport.wait(min(deadline, due if due is not None else deadline) - now)
-            now = clock.now()
-            due = transport.next_delivery(state)
-            if due is not None and due <= now:
-                offset, last_state = min(ages[-OFFSET_WINDOW:]), now
-                # steps the state came too late for go by without it; it is taken at its own step
-                for skipped in range(k, min(n - 1, max(k, round((now - offset) / dt)))):
-                    agent.step(skipped, now=(skipped + 0.5) * dt + offset - 1e-6)
-                    k = skipped + 1
-            agent.step(k, now=now)
-            k += 1
+        offset, last_state = min(ages), clock.now()
+        for k in range(n):
+            end = (k + 1) * dt + offset
+            while (now := clock.now()) < end:
+                head = transport.peek(state)
+                if head is not None and head[0] <= now:
+                    send, msg, arrival = head
+                    if math.ceil((msg.t + send - arrival) / dt - 1e-9) > k:
+                        break  # it belongs to a later step: end this one first
+                    offset, last_state = min(ages[-OFFSET_WINDOW:]), now
+                    agent.receive(k, now)
+                    continue
+                transport.wait(min(end, head[0] if head else end) - now)
+            agent.advance(k)
             if not self.robot_alive():
                 raise self._lost("vanished")
-            if now - last_state > self.timeout:
+            if clock.now() - last_state > self.timeout:
                 raise self._lost(f"sent no state for {self.timeout:g} s")
 
     def _robot_summary(self, run_id: int) -> dict:

@@ -94,11 +94,12 @@ class RunDescriptor:
 
     def netem(self, direction: str) -> Spec:
         """The effective netem spec of direction ``sc`` or ``ca``: netem_x, with delay_x as its delay."""
-        spec = parse(getattr(self, f"netem_{direction}"), f"netem_{direction}")
-        shorthand = getattr(self, f"delay_{direction}")
-        if shorthand and (spec.delay or spec.jitter):
-            raise ConfigError(f"delay_{direction}={shorthand!r} and netem_{direction} both set a delay: give it once")
-        return dataclasses.replace(spec, delay=shorthand) if shorthand else spec
+        text, shorthand = getattr(self, f"netem_{direction}"), getattr(self, f"delay_{direction}")
+        if shorthand:
+            if "delay" in text.split():
+                raise ConfigError(f"delay_{direction}={shorthand!r} and netem_{direction} both set a delay: give it once")
+            text = f"delay {shorthand * 1e3!r}ms {text}"
+        return parse(text, f"netem_{direction}")
 
     def nominal_delay(self, direction: str) -> float:
         """The direction's nominal one-way delay [s]: what the compensator and predictor assume."""
@@ -107,7 +108,7 @@ class RunDescriptor:
     def channel(self, direction: str) -> Channel:
         """A fresh emulated channel for ``direction``, seeded from the run's seed."""
         digest = hashlib.sha256(f"{self.seed}:{direction}".encode()).digest()
-        return Channel(self.netem(direction), int.from_bytes(digest[:8], "big"))
+        return Channel(self.netem(direction), int.from_bytes(digest[:8], "big"), direction)
 
     def gain(self, name: str):
         """A gain with its default for this plant."""

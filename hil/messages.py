@@ -45,7 +45,8 @@ class CommandMsg:
     seq : sequence number; t : time the controller computed it [s]; u : the robot's input
     (torques [N m] or velocities [m/s, rad/s]); theta_norm, g_norm, alpha1 : |Theta-hat|, |G-hat|
     and the virtual control alpha1 [m/s, rad/s], which only the controller knows and the smart
-    sensor's trigger needs (DESIGN.md section 3).
+    sensor's trigger needs (DESIGN.md section 3); state_seq : the state it was computed from
+    (-1: none), which tells the smart sensor its event arrived.
     """
 
     seq: int
@@ -54,6 +55,7 @@ class CommandMsg:
     theta_norm: float
     g_norm: float
     alpha1: Vec = (0.0, 0.0)
+    state_seq: int = -1
     version: int = SCHEMA_VERSION
 
 
@@ -126,6 +128,8 @@ def problem(msg, kind: type) -> str | None:
     if kind is StateMsg:
         vectors = [((msg.t,), 1), (msg.q, 3), (msg.nu, 2)]
     else:
+        if not isinstance(msg.state_seq, int) or isinstance(msg.state_seq, bool) or msg.state_seq < -1:
+            return "misshapen field"
         vectors = [((msg.t, msg.theta_norm, msg.g_norm), 3), (msg.u, 2), (msg.alpha1, 2)]
     if not all(_numbers(v, n) for v, n in vectors):
         return "misshapen field"

@@ -82,7 +82,7 @@ def run_figures(desc, robot: dict, controller: dict, netem: dict) -> dict:
         "iet_min": iet_min, "iet_mean": iet_mean, "iet_max": iet_max,
         "j_positive_steps": controller["j_positive_steps"] if desc.mode != "sc" else None,
         "projection_steps": controller["projection_steps"],
-        "clamped_commands": robot["clamped"], "dropped_commands": robot["dropped"],
+        "clamped_commands": robot["clamped"], "resent_states": robot["resent"], "dropped_commands": robot["dropped"],
         "dropped_states": controller["dropped"], "netem": netem,
     }
 

@@ -61,7 +61,7 @@ class StatePredictor:
         eps = [p - m for p, m in zip(past, x)]
         eps[2] = wrap(eps[2])
         h = max(0.0, min(match - self._last_sample, t - match))
-        self._last_sample = match
+        self._last_sample = max(self._last_sample, match)  # jitter can bring an older match later
         self.x_hat = tuple(a - (1.0 - math.exp(-k * h)) * e for a, k, e in zip(self.x_hat, self.gains, eps))
 
     def step(self, t: float, dt: float, u: Sequence[float]) -> None:

@@ -101,6 +101,10 @@ class SensorTrigger:
     lipschitz: float = 1.0
     _held: tuple | None = field(default=None, init=False, repr=False)
 
+    def reset(self) -> None:
+        """Forget the held event: the next sample is an event."""
+        self._held = None
+
     @staticmethod
     def errors(q: Sequence[float], nu: Sequence[float], ref: RefSample, est: Estimates) -> SensorErrors:
         """Z1 = q - q_r (4.36), Z2 = nu - alpha1 with the controller's alpha1 (4.36, 4.41)."""

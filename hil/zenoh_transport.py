@@ -86,6 +86,11 @@ class ZenohTransport:
         self._take(key)
         return self.channels[key][1].next_delivery()
 
+    def peek(self, key: str) -> tuple | None:
+        """(time to send, message, arrival) of ``key``'s earliest pending valid message, or None."""
+        self._take(key)
+        return self.channels[key][1].peek()
+
     def wait(self, timeout: float) -> None:
         """Take what has arrived; if nothing had, block until a payload arrives or ``timeout`` [s]."""
         for key in self._inbox:

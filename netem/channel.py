@@ -30,17 +30,18 @@ class Channel:
     ----------
     spec : a parsed Spec or netem words, e.g. ``"delay 100ms 10ms loss 1%"``
     seed : seed of the channel's random streams, unless the spec has its own ``seed``
+    name : the direction's name, mixed into every stream (two directions never share decisions)
     """
 
-    def __init__(self, spec: Spec | str = "", seed: int = 0):
-        self.seed = seed
-        self.offered = self.delivered = self.duplicated = self.reordered = 0
+    def __init__(self, spec: Spec | str = "", seed: int = 0, name: str = ""):
+        self.seed, self.name = seed, name
+        self.offered = self.delivered = self.duplicated = self.reordered = self.sent_at_once = 0
         self.dropped: Counter = Counter()
         self.delays: list[float] = []
         self._queue: list = []  # heap of (time to send, arrival order, message)
         self._times: list[float] = []  # sorted times to send of the queued messages
         self._order = 0
-        self._max_delivered = -1
+        self._max_seq = -1  # highest sequence number delivered by an earlier due()
         self._tail = -math.inf  # time to send of the last message enqueued
         self._changes = 0
         self.set_spec(spec)
@@ -50,12 +51,14 @@ class Channel:
         spec = parse(spec) if isinstance(spec, str) else spec
         self.spec = spec
         seed = spec.seed if spec.seed is not None else self.seed
-        tag = f":{self._changes}" if self._changes else ""
+        # a live change draws new streams (unless the spec brings its own seed, as tc's reseed does);
+        # like the kernel's, it restarts the gap counter and the loss model's state
+        tag = f"{self.name}:" + (f"{self._changes}:" if self._changes and spec.seed is None else "")
         self._changes += 1
-        self._delay = imp.Delay(spec.delay, spec.jitter, spec.delay_corr, spec.distribution, imp.stream(seed, "delay" + tag))
-        self._loss = imp.make_loss(spec.loss, imp.stream(seed, "loss" + tag))
-        self._duplicate = imp.Bernoulli(spec.duplicate, spec.duplicate_corr, imp.stream(seed, "duplicate" + tag))
-        self._reorder = imp.Bernoulli(spec.reorder, spec.reorder_corr, imp.stream(seed, "reorder" + tag))
+        self._delay = imp.Delay(spec.delay, spec.jitter, spec.delay_corr, spec.distribution, imp.stream(seed, tag + "delay"))
+        self._loss = imp.make_loss(spec.loss, imp.stream(seed, tag + "loss"))
+        self._duplicate = imp.Bernoulli(spec.duplicate, spec.duplicate_corr, imp.stream(seed, tag + "duplicate"))
+        self._reorder = imp.Bernoulli(spec.reorder, spec.reorder_corr, imp.stream(seed, tag + "reorder"))
         self._gap_counter = 0
 
     @property
@@ -66,16 +69,20 @@ class Channel:
     def offer(self, msg: Any, arrival: float, size: int = 0) -> None:
         """Accept a message (with a ``seq``) that arrived at ``arrival`` [s]; ``size`` in bytes."""
         self.offered += 1
-        copies = 1 + (1 if self._duplicate() else 0)
-        if self._loss is not None and self._loss():
-            copies -= 1
+        copies = 1 + (1 if self._duplicate() else 0) - (1 if self._lost() else 0)
         if copies == 0:
             self.dropped["loss"] += 1
             return
-        if copies == 2:
+        self._enqueue(msg, arrival, size)
+        if copies == 2:  # as in netem, the copy goes through the qdisc again, without duplication
             self.duplicated += 1
-        for _ in range(copies):
-            self._enqueue(msg, arrival, size)
+            if self._lost():
+                self.dropped["loss"] += 1
+            else:
+                self._enqueue(msg, arrival, size)
+
+    def _lost(self) -> bool:
+        return self._loss is not None and self._loss()
 
     def _enqueue(self, msg: Any, arrival: float, size: int) -> None:
         spec = self.spec
@@ -84,6 +91,7 @@ class Channel:
             return
         if spec.gap and self._gap_counter >= spec.gap - 1 and self._reorder():
             send, self._gap_counter = arrival, 0  # reordered: sent at once, ahead of the queue
+            self.sent_at_once += 1
         else:
             self._gap_counter += 1
             delay, start = self._delay.sample(), arrival
@@ -94,7 +102,7 @@ class Channel:
             send = start + delay
             if spec.inorder:
                 send = max(send, self._tail)
-        self._tail = max(self._tail, send) if spec.rate or spec.inorder else send
+        self._tail = max(self._tail, send)
         self._order += 1
         heapq.heappush(self._queue, (send, self._order, msg, arrival))
         bisect.insort(self._times, send)
@@ -104,26 +112,34 @@ class Channel:
         n = size + spec.packet_overhead
         if spec.cell_size:
             n = math.ceil(n / spec.cell_size) * (spec.cell_size + spec.cell_overhead)
-        return n
+        return max(0, n)
 
     def due(self, now: float) -> list:
         """Messages whose time to send is at or before ``now`` [s], by sequence number."""
         out = []
         while self._queue and at_or_before(self._queue[0][0], now):
             send, order, msg, arrival = heapq.heappop(self._queue)
-            if order < self._max_delivered:
-                self.reordered += 1
-            self._max_delivered = max(self._max_delivered, order)
             self.delays.append(send - arrival)
             out.append(msg)
         del self._times[:len(out)]
         self.delivered += len(out)
         out.sort(key=lambda m: m.seq)
+        # reordered as the loop sees it: behind a higher sequence number delivered at an earlier step
+        self.reordered += sum(1 for m in out if m.seq < self._max_seq)
+        if out:
+            self._max_seq = max(self._max_seq, out[-1].seq)
         return out
 
     def next_delivery(self) -> float | None:
         """The earliest pending time to send [s], or None."""
         return self._queue[0][0] if self._queue else None
+
+    def peek(self) -> tuple | None:
+        """(time to send [s], message, arrival [s]) of the earliest pending message, or None."""
+        if not self._queue:
+            return None
+        send, _, msg, arrival = self._queue[0]
+        return send, msg, arrival
 
     def stats(self) -> dict:
         """What the emulation did, for the run's figures (delays in ms)."""
@@ -134,6 +150,7 @@ class Channel:
         ms = (lambda x: None if x is None else 1e3 * x)
         return {"spec": self.spec.text(), "offered": self.offered, "delivered": self.delivered,
                 "dropped": dict(self.dropped), "duplicated": self.duplicated, "reordered": self.reordered,
+                "sent_at_once": self.sent_at_once,
                 "in_flight": len(self._queue),
                 "delay_ms": {"mean": ms(mean), "std": ms(std), "min": ms(min(d) if d else None),
                              "p50": ms(p50), "p99": ms(p99), "max": ms(max(d) if d else None)}}

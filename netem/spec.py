@@ -97,9 +97,10 @@ class _Words:
     def peek(self) -> str | None:
         return self.words[self.i] if self.i < len(self.words) else None
 
-    def take(self) -> str:
+    def take(self, needs: str = "") -> str:
         if self.i >= len(self.words):
-            raise ConfigError(f"{self.where}: {' '.join(self.words)!r} ends too early")
+            after = self.words[-1] if self.words else ""
+            raise ConfigError(f"{self.where}: {after!r} needs {needs or 'a value'}, and {' '.join(self.words)!r} ends there")
         self.i += 1
         return self.words[self.i - 1]
 
@@ -162,14 +163,14 @@ def parse(text: str, where: str = "netem") -> Spec:
         if word == "delay":
             kw.update(_delay(w))
         elif word == "distribution":
-            name = w.take()
+            name = w.take("a distribution name")
             if name not in DISTRIBUTIONS:
                 raise w.error(f"unknown distribution (one of {', '.join(DISTRIBUTIONS)})", name)
             kw["distribution"] = name
         elif word == "loss":
             kw["loss"] = _loss(w)
         elif word in ("duplicate", "reorder"):
-            kw[word] = _probability(w, w.take(), word)
+            kw[word] = _probability(w, w.take("a PERCENT"), word)
             corr = w.optional(_percent)
             if corr is not None:
                 kw[f"{word}_corr"] = _probability(w, w.words[w.i - 1], f"{word} correlation")
@@ -184,7 +185,7 @@ def parse(text: str, where: str = "netem") -> Spec:
             kw["limit"] = _positive_int(w, "limit")
         elif word == "seed":
             try:
-                kw["seed"] = _integer(w.take())
+                kw["seed"] = _integer(w.take("an integer"))
             except ValueError:
                 raise w.error("seed must be an integer") from None
         elif word == "inorder":
@@ -196,13 +197,19 @@ def parse(text: str, where: str = "netem") -> Spec:
         raise ConfigError(f"{where}: 'distribution' needs both a delay and a jitter in {text!r}")
     if spec.reorder and not spec.delay:
         raise ConfigError(f"{where}: 'reorder' needs a delay (reordering is not possible without one) in {text!r}")
+    if spec.gap and not spec.reorder:
+        raise ConfigError(f"{where}: 'gap' needs a reorder probability above 0% in {text!r}")
     if spec.reorder and not spec.gap:
         spec = Spec(**{**kw, "gap": 1})
+    if spec.loss and spec.loss[0] == "state":
+        _, p13, p31, p32, p23, p14 = spec.loss
+        if p13 + p14 > 1.0 or p31 + p32 > 1.0:
+            raise ConfigError(f"{where}: loss state: p13 + p14 and p31 + p32 must each be at most 100% in {text!r}")
     return spec
 
 
 def _delay(w: _Words) -> dict:
-    word = w.take()
+    word = w.take("a TIME")
     if word.startswith("-"):
         raise w.error("delay must be >= 0", word)
     try:
@@ -217,7 +224,8 @@ def _delay(w: _Words) -> dict:
         if corr is not None:
             out["delay_corr"] = _probability(w, w.words[w.i - 1], "delay correlation")
     elif (nxt := w.peek()) is not None and nxt.startswith("-"):
-        raise w.error("delay must be >= 0", nxt)
+        w.take()
+        raise w.error("jitter must be >= 0", nxt)
     return out
 
 
@@ -225,7 +233,7 @@ def _loss(w: _Words) -> tuple:
     kind = w.peek()
     if kind in ("state", "gemodel"):
         w.take()
-        first = _probability(w, w.take(), f"loss {kind} probability")
+        first = _probability(w, w.take("a PERCENT"), f"loss {kind} probability")
         rest = []
         while (p := w.optional(_percent)) is not None:
             rest.append(_probability(w, w.words[w.i - 1], f"loss {kind} probability"))
@@ -240,13 +248,13 @@ def _loss(w: _Words) -> tuple:
         return ("gemodel", first, *(rest + defaults[len(rest):]))
     if kind == "random":
         w.take()
-    p = _probability(w, w.take(), "loss")
+    p = _probability(w, w.take("a PERCENT"), "loss")
     corr = w.optional(_percent)
     return ("random", p, 0.0 if corr is None else _probability(w, w.words[w.i - 1], "loss correlation"))
 
 
 def _rate_words(w: _Words) -> dict:
-    word = w.take()
+    word = w.take("a RATE")
     try:
         rate = _rate(word)
     except ValueError:
@@ -265,7 +273,7 @@ def _rate_words(w: _Words) -> dict:
 
 
 def _positive_int(w: _Words, what: str) -> int:
-    word = w.take()
+    word = w.take("a whole number")
     try:
         value = _integer(word)
     except ValueError:

@@ -68,6 +68,11 @@ class RobotAgent:
         self.held: CommandMsg | None = None
         self.u: tuple[float, float] = (0.0, 0.0)  # the input held at the robot, clamped
         self.applied_at = 0.0  # when the held command was applied [s], robot clock
+        # sc: the last event's (seq, time) until a command computed from it (or later) arrives; an
+        # event unanswered after the round trip (plus 3 dt) was lost and is sent again
+        self.awaiting: tuple[int, float] | None = None
+        self.answer_within = desc.nominal_delay("sc") + desc.nominal_delay("ca") + 3 * desc.dt
+        self.resent = 0
         self.seq = 0
         self.dropped: Counter = Counter()
         self.clamped = 0
@@ -80,9 +85,10 @@ class RobotAgent:
         self.trace.t.append(t)
         self.trace.q.append(q)
         self.trace.q_ref.append(self.reference.sample(t).q)
-        if self.sensor is None or self.sensor.should_send(t, q, nu, self.held):
+        if self.sensor is None or self.sensor.should_send(t, q, nu, self.held, self._unanswered(t)):
             cmd_seq, hold = (self.held.seq, t - self.applied_at) if self.held else (-1, 0.0)
             self.transport.publish(self.state_key, StateMsg(self.seq, t, q, nu, cmd_seq, hold), t)
+            self.awaiting = (self.seq, t)
             self.seq += 1
             self.trace.sent.append(k)
 
@@ -100,12 +106,20 @@ class RobotAgent:
                 self.dropped[reason] += 1
                 continue
             self.held, self.applied_at = msg, now
+            if self.awaiting and msg.state_seq >= self.awaiting[0]:
+                self.awaiting = None
             self.u = self._clamp(msg.u)
             self.adapter.command(self.u)
 
     def record_input(self) -> None:
         """Record the input held over the step that ends now."""
         self.trace.u.append(self.u)
+
+    def _unanswered(self, t: float) -> bool:
+        if self.awaiting and t - self.awaiting[1] > self.answer_within + 1e-9:
+            self.resent += 1
+            return True
+        return False
 
     def _invalid(self, msg) -> str | None:
         reason = messages.problem(msg, CommandMsg)
@@ -130,4 +144,5 @@ class RobotAgent:
         return {"tx_sensor": len(self.trace.sent), "sent": list(self.trace.sent),
                 "ise": metrics.ise(ex, ey, self.desc.dt), "max_err_first_half": e1, "max_err_second_half": e2,
                 "max_heading_err_first_half": h1, "max_heading_err_second_half": h2,
-                "l2_u": metrics.l2_norm(self.trace.u), "clamped": self.clamped, "dropped": dict(self.dropped)}
+                "l2_u": metrics.l2_norm(self.trace.u), "clamped": self.clamped, "dropped": dict(self.dropped),
+                "resent": self.resent}

@@ -31,8 +31,12 @@ class SmartSensor:
             torque = desc.plant["model"] == "torque"
             self.trigger = StateErrorTrigger(*args, torque=torque, phi=desc.model(nominal=True).phi)
 
-    def should_send(self, t: float, q: Sequence[float], nu: Sequence[float], held: CommandMsg | None) -> bool:
-        """True if the sample (q, nu) taken at t [s] is an event."""
+    def should_send(self, t: float, q: Sequence[float], nu: Sequence[float], held: CommandMsg | None,
+                    resend: bool = False) -> bool:
+        """True if the sample (q, nu) taken at t [s] is an event; ``resend`` makes it one (the last
+        event went unanswered) and holds its error variables as a new event's."""
+        if resend:
+            self.trigger.reset()
         est = Estimates(held.theta_norm, held.g_norm, held.alpha1) if held else Estimates()
         u = held.u if held else (0.0, 0.0)
         return self.trigger.fires(q, nu, self.reference.sample(t), est, u)

@@ -98,14 +98,14 @@ def test_uniform_jitter_stays_within_its_bounds_and_reorders():
     d = np.array(ch.delays)
     assert d.min() >= 0.015 - 1e-12 and d.max() <= 0.045 + 1e-12
     assert d.std() == pytest.approx(0.015 / math.sqrt(3), rel=0.03)
-    assert ch.reordered > 0 and ch.stats()["reordered"] == ch.reordered
+    assert ch.reordered > 0  # later messages overtook earlier ones, as netem's tfifo lets them
 
 
 @pytest.mark.parametrize("spec", ["delay 30ms", "delay 30ms 15ms rate 10mbit", "delay 30ms 15ms inorder"])
 def test_order_is_preserved_without_jitter_or_with_rate_or_inorder(spec):
     out, ch = _run(spec, 5000, size=100)
-    times = [t for _, t in out]
-    assert ch.reordered == 0 and times == sorted(times)
+    seqs = [seq for seq, _ in out]
+    assert ch.reordered == 0 and seqs == sorted(seqs) == list(range(5000))
 
 
 def test_reorder_100_percent_gap_5_is_netems_deterministic_pattern():
@@ -114,7 +114,7 @@ def test_reorder_100_percent_gap_5_is_netems_deterministic_pattern():
         ch.offer(M(i), 0.0)
     assert [m.seq for m in ch.due(0.0)] == [4, 9, 14, 19]  # every 5th is sent at once ...
     assert [m.seq for m in ch.due(0.010)] == [i for i in range(20) if i % 5 != 4]  # ... the rest after 10 ms
-    assert ch.reordered == 16  # each delayed message comes after 19, which arrived later
+    assert ch.sent_at_once == 4 and ch.reordered == 16  # the loop sees 16 behind seq 19
 
 
 def test_duplicate_5_percent():
@@ -159,3 +159,54 @@ def test_a_live_change_applies_to_new_messages_only():
     ch.set_spec("delay 10ms")
     ch.offer(M(1), 0.0)
     assert [m.seq for m in ch.due(0.05)] == [1] and [m.seq for m in ch.due(0.1)] == [0]
+
+
+@pytest.mark.parametrize("shape", ["pareto", "paretonormal"])
+def test_pareto_shapes_have_the_delay_as_mean_and_jitter_as_spread(shape):
+    _, ch = _run(f"delay 100ms 10ms distribution {shape}", 50000)
+    d = np.array(ch.delays)
+    assert d.mean() == pytest.approx(0.100, rel=0.01) and d.std() == pytest.approx(0.010, rel=0.15)
+    assert d.min() >= 0.0 and np.median(d) < d.mean()  # skewed to the right
+
+
+def test_delay_correlation_makes_successive_delays_alike():
+    from netem.impairments import Delay, stream
+
+    def lag1(rho):
+        d = Delay(0.1, 0.01, rho, "uniform", stream(1, "delay"))
+        x = np.array([d.sample() for _ in range(20000)])  # in arrival order
+        return np.corrcoef(x[:-1], x[1:])[0, 1]
+
+    assert abs(lag1(0.0)) < 0.03 and lag1(0.75) > 0.5
+
+
+def test_rate_after_a_delay_queues_behind_the_message_ahead():
+    ch = Channel("delay 10ms rate 1mbit")
+    ch.offer(M(0), 0.0, 125)   # 10 ms + 1 ms
+    ch.offer(M(1), 0.0005, 125)  # behind it: 0.011 + 1 ms, not 0.0105 + 1 ms
+    assert sorted(t for t, *_ in ch._queue) == pytest.approx([0.011, 0.012])
+
+
+def test_a_live_change_to_rate_queues_behind_what_is_in_flight():
+    ch = Channel("delay 50ms 40ms", 4)
+    for i in range(10):
+        ch.offer(M(i), 0.0)
+    latest = max(t for t, *_ in ch._queue)
+    ch.set_spec("rate 1mbit")
+    ch.offer(M(10), 0.001, 125)
+    assert max(t for t, *_ in ch._queue) == pytest.approx(latest + 0.001)
+
+
+def test_the_two_directions_of_a_run_never_share_decisions():
+    a, b = Channel("loss 50% seed 5", 0, "sc"), Channel("loss 50% seed 5", 0, "ca")
+    for i in range(200):
+        a.offer(M(i), 0.0)
+        b.offer(M(i), 0.0)
+    assert [m.seq for m in a.due(1.0)] != [m.seq for m in b.due(1.0)]
+
+
+def test_a_duplicate_faces_loss_again_as_in_netem():
+    _, ch = _run("duplicate 50% loss 50%", 20000)
+    # original: lost unless duplicated (copies = 1 + dup - loss); the copy is lost again with 50 %
+    assert ch.duplicated / 20000 == pytest.approx(0.25, abs=0.02)
+    assert ch.dropped["loss"] / 20000 == pytest.approx(0.25 + 0.125, abs=0.02)

@@ -12,10 +12,15 @@ def _figures(name, overrides=(), mode=None, zetas=None):
     return [sim.run(s.descriptor).figures for s in scenarios.load(name, list(overrides), mode=mode, zetas=zetas).runs]
 
 
-def test_a_netem_delay_is_the_constant_delay():
-    constant = _figures("ch5-lemniscate", mode="ca", zetas=[0.8])
-    netem = _figures("ch5-lemniscate", [("netem_ca", "delay 100ms")], mode="ca", zetas=[0.8])
-    assert netem == constant
+def test_a_netem_delay_is_the_constant_delay(capsys):
+    import json
+
+    assert main(["sim", "ch5-lemniscate", "--json"]) == 0
+    constant = json.loads(capsys.readouterr().out)["runs"]
+    assert main(["sim", "ch5-lemniscate", "--netem-ca", "delay 100ms", "--json"]) == 0
+    netem = json.loads(capsys.readouterr().out)["runs"]
+    assert [{**r, "thesis": None} for r in netem] == [{**r, "thesis": None} for r in constant]
+    assert len(netem) == 4 and netem[0]["netem"]["ca"]["spec"] == "delay 100ms"
 
 
 def test_loss_on_both_channels_is_reported_and_the_loop_stays_bounded():
@@ -30,7 +35,7 @@ def test_loss_on_both_channels_is_reported_and_the_loop_stays_bounded():
 
 
 def test_the_predictor_with_measured_ages_handles_jitter():
-    jitter = [("netem_sc", "delay 100ms 20ms"), ("netem_ca", "delay 100ms 20ms")]
+    jitter = [("netem_sc", "delay 100ms 20ms"), ("netem_ca", "delay 100ms 20ms")]  # 0.2 s round trip
     errors = {}
     for age in ("measured", "constant"):
         errors[age] = [

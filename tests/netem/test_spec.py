@@ -45,6 +45,15 @@ def test_bad_words_are_named(text, word):
     assert word in str(exc.value) and "netem_ca" in str(exc.value)
 
 
+def test_inconsistent_specs_are_refused():
+    with pytest.raises(ConfigError, match="'gap' needs a reorder probability"):
+        parse("delay 10ms reorder 0% gap 5")
+    with pytest.raises(ConfigError, match="p13 \\+ p14 and p31 \\+ p32 must each be at most 100%"):
+        parse("loss state 80% 50% 60% 50% 80%")
+    with pytest.raises(ConfigError, match="'loss' needs a PERCENT"):
+        parse("delay 10ms loss")
+
+
 def test_reorder_and_distribution_need_a_delay():
     with pytest.raises(ConfigError, match="'reorder' needs a delay"):
         parse("reorder 5%")
