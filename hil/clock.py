@@ -20,9 +20,3 @@ class RealtimeClock:
 
     def now(self) -> float:
         return time.monotonic() - self.t0
-
-    def sleep_until(self, t: float) -> None:
-        """Sleep until run time t [s] (returns at once if it has passed)."""
-        delay = t - self.now()
-        if delay > 0:
-            time.sleep(delay)
