@@ -90,9 +90,7 @@ class ControllerAgent:
         t = k * self.desc.dt
         fresh = []
         for m in self.transport.poll(self.state_key, t if now is None else now):
-            reason = messages.problem(m, StateMsg)
-            if reason is None and self.latest is not None and m.seq <= self.latest.seq:
-                reason = "stale sequence number"
+            reason = messages.rejection(m, StateMsg, self.latest.seq if self.latest else None)
             if reason:
                 self.dropped[reason] += 1
             else:

@@ -110,6 +110,10 @@ def _numbers(v, n: int) -> bool:
             and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v))
 
 
+def _whole(x, lowest: int) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool) and x >= lowest
+
+
 def problem(msg, kind: type) -> str | None:
     """Why ``msg`` is not a valid message of ``kind``, or None if it is.
 
@@ -120,19 +124,24 @@ def problem(msg, kind: type) -> str | None:
         return f"not a {kind.__name__}"
     if msg.version != SCHEMA_VERSION:
         return "schema version"
-    if not isinstance(msg.seq, int) or isinstance(msg.seq, bool) or msg.seq < 0:
+    if not _whole(msg.seq, 0):
         return "sequence number"
     if kind is TickMsg:
-        ok = isinstance(msg.sent, int) and not isinstance(msg.sent, bool) and msg.sent >= 0
-        return None if ok else "misshapen field"
+        return None if _whole(msg.sent, 0) else "misshapen field"
     if kind is StateMsg:
-        vectors = [((msg.t,), 1), (msg.q, 3), (msg.nu, 2)]
+        counter, vectors = msg.cmd_seq, [((msg.t, msg.hold), 2), (msg.q, 3), (msg.nu, 2)]
     else:
-        if not isinstance(msg.state_seq, int) or isinstance(msg.state_seq, bool) or msg.state_seq < -1:
-            return "misshapen field"
-        vectors = [((msg.t, msg.theta_norm, msg.g_norm), 3), (msg.u, 2), (msg.alpha1, 2)]
-    if not all(_numbers(v, n) for v, n in vectors):
+        counter, vectors = msg.state_seq, [((msg.t, msg.theta_norm, msg.g_norm), 3), (msg.u, 2), (msg.alpha1, 2)]
+    if not _whole(counter, -1) or not all(_numbers(v, n) for v, n in vectors):
         return "misshapen field"
     if not all(math.isfinite(x) for v, _ in vectors for x in v):
         return "non-finite number"
     return None
+
+
+def rejection(msg, kind: type, last_seq: int | None) -> str | None:
+    """``problem``, or "stale sequence number" if msg is not newer than the last one taken."""
+    reason = problem(msg, kind)
+    if reason is None and last_seq is not None and msg.seq <= last_seq:
+        reason = "stale sequence number"
+    return reason

@@ -88,7 +88,8 @@ class RobotAgent:
         if self.sensor is None or self.sensor.should_send(t, q, nu, self.held, self._unanswered(t)):
             cmd_seq, hold = (self.held.seq, t - self.applied_at) if self.held else (-1, 0.0)
             self.transport.publish(self.state_key, StateMsg(self.seq, t, q, nu, cmd_seq, hold), t)
-            self.awaiting = (self.seq, t)
+            if self.sensor:
+                self.awaiting = (self.seq, t)
             self.seq += 1
             self.trace.sent.append(k)
 
@@ -101,7 +102,7 @@ class RobotAgent:
     def apply_commands(self, now: float) -> None:
         """Hold the newest valid command due by ``now`` [s], clamped, and send it to the robot."""
         for msg in self.transport.poll(self.cmd_key, now):
-            reason = self._invalid(msg)
+            reason = messages.rejection(msg, CommandMsg, self.held.seq if self.held else None)
             if reason:
                 self.dropped[reason] += 1
                 continue
@@ -120,12 +121,6 @@ class RobotAgent:
             self.resent += 1
             return True
         return False
-
-    def _invalid(self, msg) -> str | None:
-        reason = messages.problem(msg, CommandMsg)
-        if reason is None and self.held is not None and msg.seq <= self.held.seq:
-            reason = "stale sequence number"
-        return reason
 
     def _clamp(self, u) -> tuple[float, float]:
         lim = self.adapter.limits()

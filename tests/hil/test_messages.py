@@ -31,6 +31,14 @@ def _map(**changes):
     (_map(q="abc"), "misshapen field"),
     (_map(seq=-1), "sequence number"),
     (_map(seq=1.5), "sequence number"),
+    (_map(hold=math.nan), "non-finite number"),
+    (_map(cmd_seq="x"), "misshapen field"),
+    (_map(cmd_seq=-2), "misshapen field"),
 ])
 def test_bad_payloads_are_refused_with_a_reason(data, reason):
     assert decode(data, StateMsg, 11) == (None, reason)
+
+
+def test_a_command_with_a_bad_state_seq_is_refused():
+    data = msgpack.packb({**msgpack.unpackb(encode(CMD, 11)), "state_seq": 1.5})
+    assert decode(data, CommandMsg, 11) == (None, "misshapen field")
