@@ -26,7 +26,7 @@ from hil import keys, metrics
 from hil.clock import RealtimeClock
 from hil.descriptor import RunDescriptor
 from hil.messages import StateMsg, TickMsg
-from hil.zenoh_session import SessionUnavailable, close_session, open_session
+from hil.zenoh_session import Presence, SessionUnavailable, close_session, open_session
 from hil.zenoh_transport import ZenohTransport
 
 log = logging.getLogger("hil.controller")
@@ -46,10 +46,8 @@ class ControllerNode:
 
     def __init__(self, session: zenoh.Session, robot_id: str, timeout: float):
         self.session, self.id, self.timeout = session, robot_id, timeout
-        self._robots: set[str] = set()
         self._summaries: queue.Queue = queue.Queue()
-        self._watch = session.liveliness().declare_subscriber(keys.alive(robot_id, "robot"),
-                                                              self._on_liveliness, history=True)
+        self._watch = Presence(session, keys.alive(robot_id, "robot"))
         self._summary_sub = session.declare_subscriber(
             keys.summary(robot_id), lambda s: self._summaries.put(s.payload.to_bytes()))
         self._figures = session.declare_publisher(keys.figures(robot_id))
@@ -57,14 +55,8 @@ class ControllerNode:
         self._token = session.liveliness().declare_token(self.token_key)
         self._run_base = int.from_bytes(os.urandom(3), "big") << 8
 
-    def _on_liveliness(self, sample: zenoh.Sample) -> None:
-        if sample.kind == zenoh.SampleKind.PUT:
-            self._robots.add(str(sample.key_expr))
-        else:
-            self._robots.discard(str(sample.key_expr))
-
     def robot_alive(self) -> bool:
-        return bool(self._robots)
+        return bool(self._watch.up)
 
     def _lost(self, why: str) -> RunFailed:
         return RunFailed(f"robot {self.id!r} {why} during the run")

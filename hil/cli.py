@@ -10,7 +10,7 @@ import os
 import signal
 import sys
 import tomllib
-from typing import Any, Sequence
+from typing import Sequence
 
 from hil import scenarios, zenoh_session
 from hil.descriptor import ConfigError

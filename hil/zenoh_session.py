@@ -72,6 +72,23 @@ def config(args: argparse.Namespace) -> zenoh.Config:
     return conf
 
 
+class Presence:
+    """The liveliness tokens up under a key expression, kept current by a liveliness subscriber."""
+
+    def __init__(self, session: zenoh.Session, key_expr: str):
+        self.up: set[str] = set()
+        self._sub = session.liveliness().declare_subscriber(key_expr, self._on_change, history=True)
+
+    def _on_change(self, sample: zenoh.Sample) -> None:
+        if sample.kind == zenoh.SampleKind.PUT:
+            self.up.add(str(sample.key_expr))
+        else:
+            self.up.discard(str(sample.key_expr))
+
+    def undeclare(self) -> None:
+        self._sub.undeclare()
+
+
 class SessionUnavailable(Exception):
     """The Zenoh session could not be opened (e.g. no router to connect to yet)."""
 

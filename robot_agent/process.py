@@ -25,7 +25,7 @@ from hil import keys, metrics
 from hil.clock import RealtimeClock
 from hil.descriptor import ConfigError, RunDescriptor
 from hil.messages import CommandMsg, TickMsg
-from hil.zenoh_session import close_session, open_session
+from hil.zenoh_session import Presence, close_session, open_session
 from hil.zenoh_transport import ZenohTransport
 from robot_agent.adapters.twin import TwinAdapter
 from robot_agent.agent import RobotAgent
@@ -59,10 +59,8 @@ class RobotNode:
         self.session, self.id, self.timeout = session, robot_id, timeout
         self._pending: queue.Queue = queue.Queue()
         self._busy = threading.Lock()
-        self._controllers: set[str] = set()
         self._current: str | None = None  # the running run's controller token
-        self._watch = session.liveliness().declare_subscriber(keys.alive(robot_id, "controller/**"),
-                                                              self._on_liveliness, history=True)
+        self._watch = Presence(session, keys.alive(robot_id, "controller/**"))
         self._summary = session.declare_publisher(keys.summary(robot_id),
                                                   congestion_control=zenoh.CongestionControl.BLOCK)
         self._queryable = session.declare_queryable(keys.run(robot_id), self._on_query)
@@ -70,13 +68,8 @@ class RobotNode:
 
     def controller_alive(self) -> bool:
         """The running run's controller is up (between runs: any controller is)."""
-        return self._current in self._controllers if self._current else bool(self._controllers)
-
-    def _on_liveliness(self, sample: zenoh.Sample) -> None:
-        if sample.kind == zenoh.SampleKind.PUT:
-            self._controllers.add(str(sample.key_expr))
-        else:
-            self._controllers.discard(str(sample.key_expr))
+        up = self._watch.up
+        return self._current in up if self._current else bool(up)
 
     def _on_query(self, query: zenoh.Query) -> None:
         try:
@@ -108,7 +101,7 @@ class RobotNode:
         done = 0
         while runs is None or done < runs:
             if lost_since is not None:
-                if self._controllers:
+                if self._watch.up:
                     lost_since = None
                 elif time.monotonic() - lost_since > give_up:
                     log.error("no controller came back within %.1f s: giving up", give_up)

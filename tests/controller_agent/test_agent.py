@@ -2,7 +2,6 @@ from controller_agent.agent import ControllerAgent
 from hil import keys, scenarios
 from hil.messages import StateMsg
 from hil.transport import InMemoryTransport
-from netem import Channel
 
 
 def _controller(name, overrides, mode):

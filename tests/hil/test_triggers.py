@@ -4,7 +4,7 @@ import pytest
 
 from hil.control.backstepping import LawOutput, TrackingErrors
 from hil.models import TorqueRobot
-from hil.references import Line, RefSample
+from hil.references import Line
 from hil.triggers import Estimates, LyapunovTrigger, StateErrorTrigger, TrackingErrorHoldTrigger
 
 C1, C2 = (0.4, 0.4, 4.0), (2.0, 2.0)

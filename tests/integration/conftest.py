@@ -52,6 +52,35 @@ def assert_same_figures(ours, theirs, tol=1e-9, drops_may_differ=False):
                 assert value == other, (a["label"], key, value, other)
 
 
+class Pair:
+    """``hil robot`` and ``hil controller`` processes for one robot id on one loopback endpoint."""
+
+    def __init__(self, procs: list, robot_id: str):
+        self.procs, self.id, self.endpoint = procs, robot_id, endpoint()
+
+    def robot(self, *args):
+        """Start the robot agent (it listens)."""
+        return self._track(start("robot", "--id", self.id, "--listen", self.endpoint, *args))
+
+    def controller(self, *args):
+        """Start a controller agent in the background (it connects)."""
+        return self._track(start("controller", "--id", self.id, "--connect", self.endpoint, *args))
+
+    def run_controller(self, *args):
+        """Run a controller agent to its end."""
+        return hil("controller", "--id", self.id, "--connect", self.endpoint, *args)
+
+    def _track(self, proc):
+        self.procs.append(proc)
+        return proc
+
+
+@pytest.fixture
+def pair(stop_all):
+    """Pair(robot_id): agents on a fresh endpoint, stopped at the end of the test."""
+    return lambda robot_id: Pair(stop_all, robot_id)
+
+
 @pytest.fixture
 def stop_all():
     """Processes to terminate at the end of a test, whatever happens."""

@@ -5,7 +5,7 @@ import time
 
 import pytest
 
-from tests.integration.conftest import assert_same_figures, endpoint, hil, sim_figures, start
+from tests.integration.conftest import assert_same_figures, endpoint, hil, sim_figures
 
 EQUIVALENCE = [("ch4-circle", "tt"), ("ch4-circle", "ca"), ("ch4-circle", "sc"),
                ("ch5-lemniscate", "tt"), ("ch5-lemniscate", "ca"), ("ch5-predictor-circle", "sc")]
@@ -21,12 +21,11 @@ def test_lockstep_demo_equals_hil_sim(scenario, mode):
     assert all(run["thesis"] for run in runs if "time-triggered" in run["label"])
 
 
-def test_robot_and_controller_started_by_hand_equal_hil_sim(stop_all):
-    ep = endpoint()
-    robot = start("robot", "--id", "hand", "--listen", ep)
-    stop_all.append(robot)
+def test_robot_and_controller_started_by_hand_equal_hil_sim(pair):
+    agents = pair("hand")
+    robot = agents.robot()
     for scenario, mode in EQUIVALENCE:  # one robot agent serves every controller in turn
-        r = hil("controller", "--id", "hand", "--scenario", scenario, "--mode", mode, "--json", "--connect", ep)
+        r = agents.run_controller("--scenario", scenario, "--mode", mode, "--json")
         assert r.returncode == 0, r.stderr[-3000:]
         assert_same_figures(json.loads(r.stdout)["runs"], sim_figures(scenario, mode))
     assert robot.poll() is None
@@ -39,26 +38,20 @@ def test_controller_without_a_robot_says_so_and_exits_non_zero():
     assert time.monotonic() - t0 < 15
 
 
-def test_controller_reports_a_robot_that_vanishes(stop_all):
-    ep = endpoint()
-    robot = start("robot", "--id", "gone", "--listen", ep)
-    stop_all.append(robot)
-    ctrl = start("controller", "--id", "gone", "--scenario", "ch5-lemniscate", "--mode", "tt", "--clock",
-                 "realtime", "--timeout", "3", "--connect", ep)
-    stop_all.append(ctrl)
+def test_controller_reports_a_robot_that_vanishes(pair):
+    agents = pair("gone")
+    robot = agents.robot()
+    ctrl = agents.controller("--scenario", "ch5-lemniscate", "--mode", "tt", "--clock", "realtime", "--timeout", "3")
     time.sleep(3.0)
     robot.kill()
     _, err = ctrl.communicate(timeout=30)
     assert ctrl.returncode == 1 and "robot 'gone' vanished during the run" in err
 
 
-def test_robot_stops_when_its_controller_vanishes_and_gives_up_later(stop_all):
-    ep = endpoint()
-    robot = start("robot", "--id", "lost", "--listen", ep, "--give-up", "2")
-    stop_all.append(robot)
-    ctrl = start("controller", "--id", "lost", "--scenario", "ch5-lemniscate", "--mode", "tt", "--clock",
-                 "realtime", "--connect", ep)
-    stop_all.append(ctrl)
+def test_robot_stops_when_its_controller_vanishes_and_gives_up_later(pair):
+    agents = pair("lost")
+    robot = agents.robot("--give-up", "2")
+    ctrl = agents.controller("--scenario", "ch5-lemniscate", "--mode", "tt", "--clock", "realtime")
     time.sleep(3.0)
     ctrl.kill()
     t_kill = time.monotonic()
@@ -69,18 +62,17 @@ def test_robot_stops_when_its_controller_vanishes_and_gives_up_later(stop_all):
     assert "no controller came back within 2.0 s" in err and 2.0 <= waited < 10.0
 
 
-def test_the_robot_refuses_a_bad_descriptor_and_names_the_value(stop_all):
+def test_the_robot_refuses_a_bad_descriptor_and_names_the_value(pair):
     import msgpack
     import zenoh
 
     from hil import scenarios
 
-    ep = endpoint()
-    robot = start("robot", "--id", "picky", "--listen", ep)
-    stop_all.append(robot)
+    agents = pair("picky")
+    robot = agents.robot()
     desc = scenarios.load("ch4-circle").runs[0].descriptor.to_dict()
     conf = zenoh.Config()
-    conf.insert_json5("connect/endpoints", json.dumps([ep]))
+    conf.insert_json5("connect/endpoints", json.dumps([agents.endpoint]))
     conf.insert_json5("scouting/multicast/enabled", "false")
     with zenoh.open(conf) as session:
         deadline = time.monotonic() + 10
@@ -95,41 +87,34 @@ def test_the_robot_refuses_a_bad_descriptor_and_names_the_value(stop_all):
     assert robot.poll() is None
 
 
-def test_a_second_controller_is_refused_while_a_run_goes_on(stop_all):
-    ep = endpoint()
-    robot = start("robot", "--id", "busy", "--listen", ep)
-    stop_all.append(robot)
-    first = start("controller", "--id", "busy", "--scenario", "ch5-lemniscate", "--mode", "tt", "--clock",
-                  "realtime", "--set", "T=6", "--connect", ep)
-    stop_all.append(first)
+def test_a_second_controller_is_refused_while_a_run_goes_on(pair):
+    agents = pair("busy")
+    agents.robot()
+    first = agents.controller("--scenario", "ch5-lemniscate", "--mode", "tt", "--clock", "realtime", "--set", "T=6")
     time.sleep(3.0)
-    r = hil("controller", "--id", "busy", "--scenario", "ch4-circle", "--mode", "tt", "--connect", ep)
+    r = agents.run_controller("--scenario", "ch4-circle", "--mode", "tt")
     assert r.returncode == 1 and "refused: busy with another run" in r.stderr
     first.communicate(timeout=30)
     assert first.returncode == 0
 
 
-def test_a_controller_started_before_its_robot_waits_for_it(stop_all):
-    ep = endpoint()
-    ctrl = start("controller", "--id", "late", "--scenario", "ch4-circle", "--mode", "tt", "--set", "T=2",
-                 "--json", "--connect", ep)
-    stop_all.append(ctrl)
+def test_a_controller_started_before_its_robot_waits_for_it(pair):
+    agents = pair("late")
+    ctrl = agents.controller("--scenario", "ch4-circle", "--mode", "tt", "--set", "T=2", "--json")
     time.sleep(2.0)
-    stop_all.append(start("robot", "--id", "late", "--listen", ep))
+    agents.robot()
     out, err = ctrl.communicate(timeout=60)
     assert ctrl.returncode == 0, err[-2000:]
     assert_same_figures(json.loads(out)["runs"], sim_figures("ch4-circle", "tt", [("T", 2.0)]))
 
 
-def test_a_lost_lockstep_controller_stops_the_robot_and_another_may_take_over(stop_all):
-    ep = endpoint()
-    robot = start("robot", "--id", "relay", "--listen", ep, "--give-up", "20")
-    stop_all.append(robot)
-    ctrl = start("controller", "--id", "relay", "--scenario", "ch5-lemniscate", "--mode", "ca", "--connect", ep)
-    stop_all.append(ctrl)
+def test_a_lost_lockstep_controller_stops_the_robot_and_another_may_take_over(pair):
+    agents = pair("relay")
+    robot = agents.robot("--give-up", "20")
+    ctrl = agents.controller("--scenario", "ch5-lemniscate", "--mode", "ca")
     time.sleep(4.0)
     ctrl.kill()
-    r = hil("controller", "--id", "relay", "--scenario", "ch4-circle", "--mode", "tt", "--json", "--connect", ep)
+    r = agents.run_controller("--scenario", "ch4-circle", "--mode", "tt", "--json")
     assert r.returncode == 0, r.stderr[-2000:]
     assert_same_figures(json.loads(r.stdout)["runs"], sim_figures("ch4-circle", "tt"))
     robot.terminate()

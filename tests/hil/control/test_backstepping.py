@@ -22,7 +22,6 @@ from hil import keys, scenarios
 from hil.control.backstepping import alpha1_dot, tracking_errors
 from hil.references import Lemniscate
 from hil.transport import InMemoryTransport
-from netem import Channel
 from robot_agent.adapters.twin import TwinAdapter
 from robot_agent.agent import RobotAgent
 
