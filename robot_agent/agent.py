@@ -84,8 +84,9 @@ class RobotAgent:
         q, nu = self.adapter.read()
         self.trace.t.append(t)
         self.trace.q.append(q)
-        self.trace.q_ref.append(self.reference.sample(t).q)
-        if self.sensor is None or self.sensor.should_send(t, q, nu, self.held, self._unanswered(t)):
+        ref = self.reference.sample(t)
+        self.trace.q_ref.append(ref.q)
+        if self.sensor is None or self.sensor.should_send(ref, q, nu, self.held, self._unanswered(t)):
             cmd_seq, hold = (self.held.seq, t - self.applied_at) if self.held else (-1, 0.0)
             self.transport.publish(self.state_key, StateMsg(self.seq, t, q, nu, cmd_seq, hold), t)
             if self.sensor:

@@ -11,7 +11,7 @@ from typing import Sequence
 
 from hil.descriptor import RunDescriptor
 from hil.messages import CommandMsg
-from hil.references import make_reference
+from hil.references import RefSample
 from hil.triggers import Estimates, StateErrorTrigger, TrackingErrorHoldTrigger
 
 
@@ -23,7 +23,6 @@ class SmartSensor:
     """
 
     def __init__(self, desc: RunDescriptor):
-        self.reference = make_reference(desc.reference, desc.initial_pose)
         args = (desc.zeta, tuple(desc.gain("c1")), tuple(desc.gain("c2")), desc.gain("lipschitz"))
         if desc.sensor_trigger == "hold":
             self.trigger = TrackingErrorHoldTrigger(*args)
@@ -31,12 +30,12 @@ class SmartSensor:
             torque = desc.plant["model"] == "torque"
             self.trigger = StateErrorTrigger(*args, torque=torque, phi=desc.model(nominal=True).phi)
 
-    def should_send(self, t: float, q: Sequence[float], nu: Sequence[float], held: CommandMsg | None,
+    def should_send(self, ref: RefSample, q: Sequence[float], nu: Sequence[float], held: CommandMsg | None,
                     resend: bool = False) -> bool:
-        """True if the sample (q, nu) taken at t [s] is an event; ``resend`` makes it one (the last
-        event went unanswered) and holds its error variables as a new event's."""
+        """True if the sample (q, nu), taken when the reference was ``ref``, is an event; ``resend``
+        makes it one (the last event went unanswered) and holds its error variables as a new event's."""
         if resend:
             self.trigger.reset()
         est = Estimates(held.theta_norm, held.g_norm, held.alpha1) if held else Estimates()
         u = held.u if held else (0.0, 0.0)
-        return self.trigger.fires(q, nu, self.reference.sample(t), est, u)
+        return self.trigger.fires(q, nu, ref, est, u)
