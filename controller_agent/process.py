@@ -54,11 +54,23 @@ class ControllerNode:
         self.token_key = keys.alive(robot_id, f"controller/{session.info.zid()}")
         self._token = session.liveliness().declare_token(self.token_key)
         self._run_base = int.from_bytes(os.urandom(3), "big") << 8
+        self._run_id = None
 
     def robot_alive(self) -> bool:
         return bool(self._watch.up)
 
     def _lost(self, why: str) -> RunFailed:
+        """The failure to report: the robot agent's own account of it if it sent one."""
+        deadline = time.monotonic() + 0.5
+        while (remaining := deadline - time.monotonic()) > 0:
+            try:
+                msg = msgpack.unpackb(self._summaries.get(timeout=remaining), raw=False)
+            except queue.Empty:
+                break
+            except Exception:
+                continue
+            if isinstance(msg, dict) and msg.get("run") == self._run_id and isinstance(msg.get("error"), str):
+                return RunFailed(f"robot {self.id!r}: {msg['error']}")
         return RunFailed(f"robot {self.id!r} {why} during the run")
 
     def wait_for_robot(self) -> None:
@@ -70,7 +82,7 @@ class ControllerNode:
 
     def run(self, index: int, desc: RunDescriptor) -> dict:
         """Run one descriptor with the robot agent; the run's figures."""
-        run_id = self._run_base + index
+        run_id = self._run_id = self._run_base + index
         clock = RealtimeClock() if desc.clock == "realtime" else None
         state = keys.state(self.id)
         transport = ZenohTransport(
@@ -95,6 +107,8 @@ class ControllerNode:
         figures = metrics.run_figures(desc, robot, controller, netem)
         figures["dropped_ticks"] = {"robot": robot["dropped_ticks"], "controller": drops.get(keys.tick(self.id, "robot"), {})}
         figures["wall_time_s"] = robot["wall_time_s"]
+        if robot.get("robot_link"):
+            figures["robot_link"] = robot["robot_link"]
         if clock:
             figures["command_age_ms"] = robot.get("command_age_ms")
             figures["sample_lateness_ms"] = robot.get("sample_lateness_ms")

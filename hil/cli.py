@@ -68,10 +68,32 @@ def _robot_id(text: str) -> str:
     return text
 
 
-def _adapter(text: str) -> str:
+def _robot(text: str) -> str:
+    from robot_agent.adapters.arcos import ArcosUrl
+
     if text != "twin":
-        raise argparse.ArgumentTypeError(f"{text!r}: only the in-process twin is available so far")
+        try:
+            ArcosUrl.parse(text)
+        except ConfigError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
     return text
+
+
+def _host_port(text: str) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise argparse.ArgumentTypeError(f"{text!r} is not HOST:PORT (a port in 1-65535)")
+    return host, int(port)
+
+
+def _sip_cycle(text: str) -> float:
+    try:
+        ms = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of milliseconds") from None
+    if not 1 <= ms <= 255:
+        raise argparse.ArgumentTypeError(f"{text!r}: the SIP cycle is 1-255 ms (CONFIG's byte)")
+    return ms / 1000.0
 
 
 def _count(text: str) -> int:
@@ -120,13 +142,24 @@ def build_parser() -> argparse.ArgumentParser:
 
     robot = sub.add_parser("robot", help="the robot agent: serve runs over Zenoh")
     robot.add_argument("--id", type=_robot_id, default="r1", help="the robot's id, the namespace of its keys (default r1)")
-    robot.add_argument("--robot", type=_adapter, default="twin", help="the adapter: twin (in-process)")
+    robot.add_argument("--robot", type=_robot, default="twin", metavar="ROBOT",
+                       help="twin (in-process, default), arcos+tcp://HOST[:PORT] (MobileSim, hil twin, a "
+                       "serial bridge) or arcos+serial:///dev/ttyUSB0[?baud=9600] (docs/arcos.md)")
     robot.add_argument("--give-up", type=_positive_seconds, default=30.0, metavar="S",
                        help="exit non-zero when a controller lost mid-run is not back within S seconds")
     robot.add_argument("--runs", type=_count, help="exit after this many runs (default: serve until stopped)")
     robot.add_argument("--timeout", type=_positive_seconds, default=10.0, metavar="S",
                        help="in lockstep, a controller silent for S seconds is lost")
     zenoh_session.add_arguments(robot, listen=[f"tcp/127.0.0.1:{zenoh_session.DEFAULT_PORT}"])
+
+    twin = sub.add_parser("twin", help="serve the PatrolBot twin over ARCOS on TCP, as MobileSim does")
+    twin.add_argument("--listen", type=_host_port, default=("127.0.0.1", 8101), metavar="HOST:PORT",
+                      help="where to listen (default 127.0.0.1:8101)")
+    twin.add_argument("--sip-cycle", type=_sip_cycle, default=0.1, metavar="MS",
+                      help="SIP period in ms (default 100)")
+    twin.add_argument("--watchdog", type=_positive_seconds, default=2.0, metavar="S",
+                      help="stop the robot S seconds after the last client packet (default 2)")
+    twin.add_argument("--uncertain", action="store_true", help="time-varying parameters (section 5.3.3)")
 
     ctrl = sub.add_parser("controller", help="the controller agent: run a scenario against a robot agent")
     ctrl.add_argument("--id", type=_robot_id, default="r1", help="the robot's id (default r1)")
@@ -220,10 +253,22 @@ def cmd_sim(args) -> int:
 def cmd_robot(args) -> int:
     from robot_agent import process
 
+    from robot_agent.adapters.arcos import ArcosError
+
     try:
-        return process.main(zenoh_session.config(args), args.id, args.give_up, args.runs, args.timeout)
-    except zenoh_session.SessionUnavailable as exc:
+        return process.main(zenoh_session.config(args), args.id, args.robot, args.give_up, args.runs, args.timeout)
+    except (zenoh_session.SessionUnavailable, ArcosError) as exc:
         print(f"hil robot: {exc}", file=sys.stderr)
+        return 1
+
+
+def cmd_twin(args) -> int:
+    from robot_agent.arcos import server
+
+    try:
+        return server.main(args.listen, args.sip_cycle, args.watchdog, args.uncertain)
+    except OSError as exc:
+        print(f"hil twin: cannot listen on {args.listen[0]}:{args.listen[1]}: {exc.strerror or exc}", file=sys.stderr)
         return 1
 
 
@@ -259,11 +304,11 @@ def _exit_on_sigterm() -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.command in ("robot", "controller", "demo"):
+    if args.command in ("robot", "controller", "demo", "twin"):
         _exit_on_sigterm()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s", stream=sys.stderr)
     try:
-        commands = {"scenarios": cmd_scenarios, "sim": cmd_sim, "robot": cmd_robot,
+        commands = {"scenarios": cmd_scenarios, "sim": cmd_sim, "robot": cmd_robot, "twin": cmd_twin,
                     "controller": cmd_controller, "demo": cmd_demo}
         return commands[args.command](args)
     except KeyboardInterrupt:

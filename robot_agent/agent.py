@@ -76,6 +76,8 @@ class RobotAgent:
         self.seq = 0
         self.dropped: Counter = Counter()
         self.clamped = 0
+        # the robot's limits, and the run's plant's where they are tighter
+        self.limits = tuple(min(a, b) for a, b in zip(adapter.limits(), desc.model().limits()))
         self.trace = RobotTrace()
 
     def sample(self, k: int) -> None:
@@ -124,8 +126,7 @@ class RobotAgent:
         return False
 
     def _clamp(self, u) -> tuple[float, float]:
-        lim = self.adapter.limits()
-        out = tuple(max(-m, min(m, float(x))) for x, m in zip(u, lim))
+        out = tuple(max(-m, min(m, float(x))) for x, m in zip(u, self.limits))
         if out != tuple(u):
             self.clamped += 1
         return out

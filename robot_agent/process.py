@@ -17,6 +17,7 @@ import threading
 import time
 from collections import Counter
 from dataclasses import dataclass, field
+from typing import Callable
 
 import msgpack
 import zenoh
@@ -27,6 +28,8 @@ from hil.descriptor import ConfigError, RunDescriptor
 from hil.messages import CommandMsg, TickMsg
 from hil.zenoh_session import Presence, close_session, open_session
 from hil.zenoh_transport import ZenohTransport
+from robot_agent.adapters.arcos import ArcosAdapter, ArcosUrl, RobotLost
+from robot_agent.adapters.base import RobotAdapter
 from robot_agent.adapters.twin import TwinAdapter
 from robot_agent.agent import RobotAgent
 
@@ -55,8 +58,10 @@ class Request:
 class RobotNode:
     """One robot id on one Zenoh session: the run queryable, liveliness, runs one at a time."""
 
-    def __init__(self, session: zenoh.Session, robot_id: str, timeout: float = 10.0):
+    def __init__(self, session: zenoh.Session, robot_id: str, timeout: float = 10.0,
+                 adapter_for: Callable[[RunDescriptor], RobotAdapter] = TwinAdapter.for_run):
         self.session, self.id, self.timeout = session, robot_id, timeout
+        self.adapter_for = adapter_for  # the robot a run drives, or ConfigError if it cannot
         self._pending: queue.Queue = queue.Queue()
         self._busy = threading.Lock()
         self._current: str | None = None  # the running run's controller token
@@ -117,6 +122,10 @@ class RobotNode:
                 log.warning("the controller %s during run %d: robot stopped (commanded zero velocity); "
                             "waiting %.1f s for a controller", exc, request.run, give_up)
                 lost_since = time.monotonic()
+            except RobotLost as exc:
+                log.error("lost the robot during run %d: %s", request.run, exc)
+                self._summary.put(msgpack.packb({"run": request.run, "error": f"lost the robot: {exc}"}))
+                return 1
             finally:
                 self._current = None
                 self._busy.release()
@@ -132,11 +141,13 @@ class RobotNode:
                 self.session, request.run, [keys.state(rid), keys.tick(rid, "robot")],
                 {keys.cmd(rid): (CommandMsg, desc.channel("ca"))}, ticks,
                 clock=clock.now if clock else None, timed=[keys.cmd(rid)] if clock else [])
-            adapter = TwinAdapter.for_run(desc)
+            adapter = self.adapter_for(desc)
             agent = RobotAgent(desc, adapter, transport, rid)
         except Exception as exc:  # the descriptor was valid, but the robot side cannot run it
             request.error = f"cannot start the run: {exc}"
             request.done.set()
+            if isinstance(exc, RobotLost):
+                raise
             return False
         with request.lock:
             if request.cancelled:
@@ -153,10 +164,8 @@ class RobotNode:
                 lateness = None
                 _lockstep(agent, transport, self)
             wall = time.monotonic() - started
-        except BaseException:
-            adapter.command((0.0, 0.0))
-            raise
         finally:
+            _stop(adapter)
             transport.close()
         self._publish_summary(request.run, agent, transport, wall, lateness)
         return True
@@ -170,6 +179,7 @@ class RobotNode:
         summary["dropped_ticks"] = drops.get(keys.tick(self.id, "controller"), {})
         summary["netem"] = transport.channels[cmd][1].stats()
         summary["wall_time_s"] = wall
+        summary["robot_link"] = agent.adapter.status()
         if lateness is not None:
             summary["command_age_ms"] = _ms(transport.ages[cmd])
             summary["sample_lateness_ms"] = _ms(lateness)
@@ -178,6 +188,14 @@ class RobotNode:
     def close(self) -> None:
         for entity in (self._token, self._queryable, self._watch, self._summary):
             entity.undeclare()
+
+
+def _stop(adapter: RobotAdapter) -> None:
+    """Command zero velocity, unless the robot is already out of reach."""
+    try:
+        adapter.command((0.0, 0.0))
+    except RobotLost:
+        pass
 
 
 def _ms(values: list[float]) -> dict:
@@ -237,17 +255,26 @@ def _realtime(agent: RobotAgent, transport: ZenohTransport, clock: RealtimeClock
     return lateness
 
 
-def main(conf: zenoh.Config, robot_id: str, give_up: float = 30.0, runs: int | None = None,
-         timeout: float = 10.0) -> int:
-    """Run the robot agent (with the in-process twin) until stopped, or until ``runs`` runs are
-    done; the exit code."""
-    session = open_session(conf, give_up)
+def main(conf: zenoh.Config, robot_id: str, robot: str = "twin", give_up: float = 30.0,
+         runs: int | None = None, timeout: float = 10.0) -> int:
+    """Run the robot agent until stopped, or until ``runs`` runs are done; the exit code.
+
+    ``robot`` is ``twin`` (the in-process twin, built for each run) or an ARCOS robot's URL
+    (``arcos+tcp://...``, ``arcos+serial://...``), connected once, before anything else, and
+    closed (VEL 0, RVEL 0, ENABLE 0, CLOSE) on the way out. Raises ArcosError if it cannot connect.
+    """
+    arcos = None if robot == "twin" else ArcosAdapter.connect(ArcosUrl.parse(robot))
     try:
-        node = RobotNode(session, robot_id, timeout)
+        session = open_session(conf, give_up)
         try:
-            log.info("robot %s up; waiting for runs", robot_id)
-            return node.serve(give_up, runs)
+            node = RobotNode(session, robot_id, timeout, arcos.for_run if arcos else TwinAdapter.for_run)
+            try:
+                log.info("robot %s up (%s); waiting for runs", robot_id, robot)
+                return node.serve(give_up, runs)
+            finally:
+                node.close()
         finally:
-            node.close()
+            close_session(session)
     finally:
-        close_session(session)
+        if arcos:
+            arcos.close()

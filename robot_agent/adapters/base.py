@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from abc import ABC, abstractmethod
 from typing import Sequence
 
@@ -17,6 +18,8 @@ class RobotAdapter(ABC):
     lets simulated time pass (a real robot's time passes by itself), ``close`` stops the robot.
     """
 
+    realtime = False  # True for a robot whose time passes by itself (then ``advance`` does nothing)
+
     @abstractmethod
     def read(self) -> tuple[Vec, Vec]:
         """(q = (x [m], y [m], theta [rad]), nu = (v [m/s], w [rad/s]))."""
@@ -28,6 +31,10 @@ class RobotAdapter(ABC):
     @abstractmethod
     def limits(self) -> tuple[float, float]:
         """Symmetric limits of the two inputs."""
+
+    def status(self) -> dict:
+        """Figures of the link to the robot (packets, drops, battery), as plain data; none for a twin."""
+        return {}
 
     def advance(self, dt: float) -> None:
         """Let dt [s] of simulated time pass; real robots need nothing."""
@@ -42,22 +49,30 @@ def check_adapter(adapter: RobotAdapter, dt: float = 0.02) -> None:
 
     Checks: read() gives a 3-pose and a 2-velocity of finite floats; limits are positive and
     finite; the robot responds to a command within the limits; under a zero command its
-    samples stay finite; close() is accepted.
+    samples stay finite; close() is accepted. A ``realtime`` robot is given wall-clock time.
     """
     _check_sample(adapter)
     lim = adapter.limits()
     assert len(lim) == 2 and all(math.isfinite(x) and x > 0 for x in lim), f"bad limits {lim}"
     _, nu0 = adapter.read()
     adapter.command((0.5 * lim[0], 0.0))
-    for _ in range(max(1, int(0.2 / dt))):
-        adapter.advance(dt)
+    _let_pass(adapter, 0.2, dt)
     _, nu1 = adapter.read()
     assert abs(nu1[0] - nu0[0]) > 1e-6, "the robot does not respond to a command"
     adapter.command((0.0, 0.0))
-    for _ in range(int(2.0 / dt)):
-        adapter.advance(dt)
+    _let_pass(adapter, 2.0, dt)
     _check_sample(adapter)
     adapter.close()
+
+
+def _let_pass(adapter: RobotAdapter, duration: float, dt: float) -> None:
+    """Let ``duration`` [s] pass for the robot, sampling it every dt."""
+    for _ in range(max(1, int(duration / dt))):
+        if adapter.realtime:
+            time.sleep(dt)
+        else:
+            adapter.advance(dt)
+        _check_sample(adapter)
 
 
 def _check_sample(adapter: RobotAdapter) -> None:

@@ -64,6 +64,21 @@ def test_bad_input_exits_2_names_the_value_and_writes_nothing(tmp_path, capsys, 
     assert not plots.exists()
 
 
+@pytest.mark.parametrize("args, message", [
+    (["robot", "--robot", "roomba"], "'roomba': expected twin, arcos+tcp://HOST[:PORT]"),
+    (["robot", "--robot", "arcos+tcp://host:70000"], "the port must be a number in 1-65535"),
+    (["robot", "--robot", "arcos+serial:///dev/ttyS0?baud=300"], "baud '300' is not one of"),
+    (["twin", "--listen", "8101"], "'8101' is not HOST:PORT"),
+    (["twin", "--sip-cycle", "0"], "'0': the SIP cycle is 1-255 ms"),
+    (["twin", "--watchdog", "-2"], "'-2' must be a finite number of seconds"),
+])
+def test_bad_robot_and_twin_arguments_exit_2_naming_the_value(capsys, args, message):
+    with pytest.raises(SystemExit) as exc:
+        main(args)
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+
+
 def test_a_plots_path_that_cannot_be_a_directory_exits_2_before_running(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("")

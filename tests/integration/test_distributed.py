@@ -125,7 +125,7 @@ def test_a_lost_lockstep_controller_stops_the_robot_and_another_may_take_over(pa
 @pytest.mark.parametrize("args, message", [
     (["robot", "--id", "a*"], "'a*' is not a robot id"),
     (["robot", "--runs", "0"], "'0' must be at least 1"),
-    (["robot", "--robot", "arcos+tcp://x:1"], "'arcos+tcp://x:1': only the in-process twin"),
+    (["robot", "--robot", "arcos://x:1"], "'arcos://x:1': expected twin, arcos+tcp://"),
     (["controller", "--scenario", "ch4-circle", "--cfg", "nonsense"], "--cfg 'nonsense' is not of the form"),
     (["controller", "--scenario", "ch4-circle", "--set", "dt=0"], "dt=0 must be > 0"),
     (["demo", "--zeta", "2"], "zeta '2' must be in (0, 1)"),

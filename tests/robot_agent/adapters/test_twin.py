@@ -1,4 +1,5 @@
 import math
+import pytest
 
 from hil import keys, scenarios
 from hil.messages import CommandMsg
@@ -63,3 +64,21 @@ def test_commands_beyond_the_limits_are_clamped_and_counted():
     agent.actuate(0)
     lim = twin.limits()
     assert twin.u == (lim[0], -lim[1]) and agent.clamped == 1
+
+
+def test_a_ramp_limits_how_fast_the_input_follows_each_way():
+    twin = TwinAdapter(VelocityRobot(), (0.0, 0.0, 0.0))
+    twin.set_ramp(0, 0.5)  # speed up at 0.5 m/s^2
+    twin.set_ramp(0, 2.0, decel=True)  # slow down at 2 m/s^2
+    twin.command((1.0, 0.5))
+    twin.advance(1.0)
+    assert twin.u[0] == pytest.approx(0.5) and twin.u[1] == 0.5  # the angular input has no ramp
+    twin.command((-1.0, 0.0))
+    twin.advance(0.2)
+    assert twin.u[0] == pytest.approx(0.1)  # slowing down: 0.5 - 2 * 0.2
+    twin.advance(0.2)
+    assert twin.u[0] == pytest.approx(-0.075, abs=0.0026)  # to zero, then speeding up in reverse (one 5 ms substep)
+    twin.set_ramp(0, math.inf)
+    twin.set_ramp(0, math.inf, decel=True)
+    twin.command((0.3, 0.0))
+    assert twin.u == (0.3, 0.0)

@@ -1,0 +1,430 @@
+"""Drive an ARCOS robot (a PatrolBot, MobileSim, AMRISim or ``hil twin``) as ARIA does, in Python.
+
+The link is a serial port (pyserial, 9600 baud 8N1, then ARIA's switch to 38400 when the
+robot's CONFIG allows it) or TCP (pyserial's ``socket://``). ``ArcosAdapter.connect`` runs
+ARIA's handshake (SYNC0/1/2 with its retries, OPEN, CONFIG, ENABLE); then a background thread
+decodes the SIPs and keeps the robot's watchdog fed by re-sending the held VEL/RVEL at least
+every REFRESH seconds, but only while the robot agent keeps sampling (or the held command is
+zero), so a robot agent that hangs lets the robot's own watchdog stop the robot.
+Reference: arcos-protocol.md sections 2, 4 and 9.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections import Counter
+from dataclasses import dataclass
+from typing import Sequence
+from urllib.parse import parse_qs, urlsplit
+
+import serial
+
+from hil.errors import ConfigError
+from robot_agent.adapters.base import RobotAdapter, Vec
+from robot_agent.arcos import packets as P
+from robot_agent.arcos.packets import Packet, Receiver, Sip
+
+log = logging.getLogger("hil.arcos")
+DEFAULT_PORT = 8101
+BAUDS = tuple(P.HOSTBAUD_CODES)
+SWITCH_BAUD = 38400  # the PatrolBot's SwitchToBaudRate
+FALLBACK_LIMITS = (2200, 500)  # [mm/s], [deg/s]: patrolbot-sh.p's MaxVelocity, MaxRVelocity (no CONFIG)
+READ_POLL = 0.05  # [s]
+SYNC_WAIT = 1.0  # [s] for each SYNC's answer
+SYNC_TRIES = 6  # unanswered SYNCs before giving up (ARIA: more than 5)
+REFRESH = 0.4  # [s] longest silence towards the robot (its watchdog is about 2 s; ARIA: 0.5 s)
+AGENT_SILENCE = 1.0  # [s] without a read() after which a non-zero command is no longer refreshed
+
+
+class ArcosError(ConnectionError):
+    """The robot could not be reached or connected; the message says where and why."""
+
+
+class RobotLost(ConnectionError):
+    """The link to the robot broke during a run."""
+
+
+@dataclass(frozen=True)
+class ArcosUrl:
+    """``arcos+tcp://HOST[:PORT]`` or ``arcos+serial:///dev/ttyUSB0[?baud=9600]``."""
+
+    scheme: str  # "tcp" or "serial"
+    host: str = ""
+    port: int = DEFAULT_PORT
+    device: str = ""
+    baud: int = 9600
+
+    @classmethod
+    def parse(cls, text: str) -> "ArcosUrl":
+        parts = urlsplit(text)
+        query = parse_qs(parts.query, keep_blank_values=True)
+        if parts.scheme == "arcos+tcp":
+            if not parts.hostname or parts.path not in ("", "/") or query:
+                raise ConfigError(f"{text!r}: expected arcos+tcp://HOST[:PORT]")
+            try:
+                port = parts.port or DEFAULT_PORT
+            except ValueError:
+                raise ConfigError(f"{text!r}: the port must be a number in 1-65535") from None
+            return cls("tcp", host=parts.hostname, port=port)
+        if parts.scheme == "arcos+serial":
+            if parts.netloc or not parts.path or set(query) - {"baud"}:
+                raise ConfigError(f"{text!r}: expected arcos+serial:///DEVICE[?baud=9600]")
+            baud = query.get("baud", ["9600"])[-1]
+            if not baud.isdigit() or int(baud) not in BAUDS:
+                raise ConfigError(f"{text!r}: baud {baud!r} is not one of {', '.join(map(str, BAUDS))}")
+            return cls("serial", device=parts.path, baud=int(baud))
+        raise ConfigError(f"{text!r}: expected twin, arcos+tcp://HOST[:PORT] or arcos+serial:///DEVICE[?baud=N]")
+
+    def __str__(self) -> str:
+        if self.scheme == "tcp":
+            return f"arcos+tcp://{self.host}:{self.port}"
+        return f"arcos+serial://{self.device}?baud={self.baud}"
+
+    def open(self) -> serial.SerialBase:
+        """The open link (raw 8N1 for a serial port)."""
+        try:
+            if self.scheme == "tcp":
+                return serial.serial_for_url(f"socket://{self.host}:{self.port}", timeout=READ_POLL)
+            return serial.Serial(self.device, self.baud, timeout=READ_POLL)
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise ArcosError(f"cannot open {self}: {exc}") from None
+
+
+class ArcosAdapter(RobotAdapter):
+    """An ARCOS robot behind the adapter interface; build it with ``connect``.
+
+    Poses come from the SIP odometry (15-bit x/y wrap-around deltas [mm], heading in 4096ths of
+    a turn), placed so that the pose at ``reset`` is the run's initial pose; velocities from the
+    wheel speeds (v = (L + R) / 2) and ROTVEL (w). Commands go out as VEL [mm/s] and RVEL
+    [deg/s], rounded, clamped to the limits of the robot's CONFIG (and counted).
+    """
+
+    realtime = True
+
+    def __init__(self, link: serial.SerialBase, url: ArcosUrl):
+        self.link, self.url = link, url
+        self.rx = Receiver()
+        self.counts: Counter = Counter()
+        self.identity = ("", "", "")
+        self.config: dict | None = None
+        self.sip_cycle = 0.1  # [s] until CONFIG says otherwise
+        self.watchdog = 2.0  # [s]
+        self._limits = FALLBACK_LIMITS
+        self._pending: list[Packet] = []
+        self._write_lock = threading.Lock()
+        self._odometry: tuple | None = None  # (x [mm], y [mm], th [units], both accumulated; v, w; time)
+        self._last_raw: tuple[int, int, int] | None = None
+        self._origin = ((0.0, 0.0, 0.0), (0, 0, 0))  # (initial pose, odometry at reset)
+        self._held = (0, 0)  # VEL [mm/s], RVEL [deg/s]
+        self._last_sent = self._last_read = time.monotonic()
+        self._lost: str | None = None
+        self._battery = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="arcos", daemon=True)
+
+    @classmethod
+    def connect(cls, url: ArcosUrl) -> "ArcosAdapter":
+        """Open the link, connect as ARIA does, enable the motors; raises ArcosError."""
+        adapter = cls(url.open(), url)
+        try:
+            adapter._handshake()
+            adapter._configure()
+            if url.scheme == "serial":
+                adapter._switch_baud()
+            adapter._send(P.command(P.ENABLE, 1))
+            adapter._await_sip()
+        except BaseException:
+            adapter.link.close()
+            raise
+        adapter._thread.start()
+        name, cls_, sub = adapter.identity
+        log.info("connected to %s (%s %s) on %s: SIP cycle %.0f ms, watchdog %.1f s, limits %d mm/s %d deg/s",
+                 name, cls_, sub, url, 1e3 * adapter.sip_cycle, adapter.watchdog, *adapter._limits)
+        return adapter
+
+    # -- connecting ---------------------------------------------------------------------------
+    def _handshake(self) -> None:
+        """SYNC0, SYNC1, SYNC2, each after the previous one's echo, with ARIA's retries (section 2.2)."""
+        self.link.reset_input_buffer()
+        started, expected, unanswered = time.monotonic(), 0, 0
+        for _ in range(50):
+            self._send(P.command(expected))
+            reply = self._receive(SYNC_WAIT)
+            if reply is None:
+                unanswered += 1
+                if unanswered == 2 and self.url.scheme == "serial":
+                    self._close_at_every_baud()
+                if unanswered > 3:
+                    self._send(P.command(P.OPEN))  # "to dislodge"
+                if unanswered >= SYNC_TRIES:
+                    raise ArcosError(f"no robot responding on {self.url}: {unanswered} SYNCs unanswered "
+                                     f"in {time.monotonic() - started:.1f} s")
+                expected = 0
+            elif reply.id == P.REFUSAL:
+                raise ArcosError(f"{self.url} refused the connection: {P.FieldReader(reply.payload).string()}")
+            elif reply.id == expected == 2:
+                self.identity = P.identity(reply)
+                return
+            elif reply.id == expected:
+                expected += 1
+            elif reply.id in (P.SIP_STOPPED, P.SIP_MOVING):  # still open from an earlier client
+                for _ in range(2):
+                    self._send(P.command(P.CLOSE, 1))
+                    time.sleep(self.sip_cycle)
+                self.link.reset_input_buffer()
+                expected = 0
+            else:
+                expected = 0
+            time.sleep(0.08)
+        raise ArcosError(f"no handshake with {self.url} after 50 tries")
+
+    def _close_at_every_baud(self) -> None:
+        """A robot left at another baud rate is closed at each (ARIA does this on serial links)."""
+        baud = self.link.baudrate
+        for other in (9600, 38400, 115200, 19200, 57600):
+            self.link.baudrate = other
+            self._send(P.command(P.CLOSE, 1))
+            self.link.flush()
+        self.link.baudrate = baud
+
+    def _configure(self) -> None:
+        """OPEN, then CONFIG (re-asked every 0.2 s, for at most 1 s): limits, SIP cycle, watchdog."""
+        time.sleep(0.1)
+        self._send(P.command(P.OPEN, 1))
+        deadline = time.monotonic() + 1.0
+        while self.config is None and time.monotonic() < deadline:
+            self._send(P.command(P.CONFIG, 1))
+            asked = time.monotonic()
+            while self.config is None and time.monotonic() - asked < 0.2:
+                packet = self._receive(0.2)
+                if packet is not None:
+                    self._on_packet(packet, time.monotonic())
+        if self.config is None:
+            log.warning("%s sent no CONFIG: limits %d mm/s, %d deg/s (PatrolBot maxima)", self.url, *FALLBACK_LIMITS)
+
+    def _switch_baud(self) -> None:
+        """ARIA's switch to 38400 baud: only if CONFIG's AutoBaud is 2 (section 2.2, step 5)."""
+        old = self.link.baudrate
+        if not (self.config and self.config["auto_baud"] == 2 and SWITCH_BAUD > old):
+            return
+        self.link.reset_input_buffer()
+        self._send(P.command(P.HOSTBAUD, P.HOSTBAUD_CODES[SWITCH_BAUD]))
+        self.link.flush()
+        time.sleep(0.01)
+        self.link.baudrate = SWITCH_BAUD
+        time.sleep(0.01)
+        deadline = time.monotonic() + 0.9
+        while time.monotonic() < deadline:
+            self._send(P.command(P.PULSE))
+            packet = self._receive(0.1)
+            if packet is not None:
+                self._on_packet(packet, time.monotonic())
+                log.info("%s: switched to %d baud", self.url, SWITCH_BAUD)
+                return
+        log.warning("%s: no answer at %d baud, back to %d", self.url, SWITCH_BAUD, old)
+        self.link.baudrate = old
+
+    def _await_sip(self) -> None:
+        deadline = time.monotonic() + max(2.0, 5 * self.sip_cycle)
+        while self._odometry is None:
+            if time.monotonic() > deadline:
+                raise ArcosError(f"{self.url} sent no SIP after OPEN")
+            packet = self._receive(0.1)
+            if packet is not None:
+                self._on_packet(packet, time.monotonic())
+
+    # -- the link -----------------------------------------------------------------------------
+    def _send(self, data: bytes) -> None:
+        with self._write_lock:
+            try:
+                self.link.write(data)
+            except (serial.SerialException, OSError) as exc:
+                self._lost = self._lost or f"write failed: {exc}"
+                raise RobotLost(f"{self.url}: {self._lost}") from None
+            self._last_sent = time.monotonic()
+
+    def _read_chunk(self) -> list[Packet]:
+        data = self.link.read(max(1, self.link.in_waiting))
+        now = time.monotonic()
+        packets = self.rx.feed(data, now)
+        self.rx.expire(now)
+        return packets
+
+    def _receive(self, timeout: float) -> Packet | None:
+        """The next packet within ``timeout`` [s] (before the background thread runs)."""
+        deadline = time.monotonic() + timeout
+        while not self._pending:
+            if time.monotonic() > deadline:
+                return None
+            try:
+                self._pending += self._read_chunk()
+            except (serial.SerialException, OSError) as exc:
+                raise ArcosError(f"{self.url}: {exc}") from None
+        return self._pending.pop(0)
+
+    def _run(self) -> None:
+        """The background thread: decode packets, feed the watchdog, notice a silent robot."""
+        for packet in self._pending:
+            self._on_packet(packet, time.monotonic())
+        warned = False
+        while not self._stop.is_set():
+            try:
+                for packet in self._read_chunk():
+                    self._on_packet(packet, time.monotonic())
+                now = time.monotonic()
+                if now - self._odometry[5] > max(1.0, 10 * self.sip_cycle):
+                    self._lost = f"no SIP for {now - self._odometry[5]:.1f} s"
+                    return
+                if now - self._last_sent >= REFRESH:
+                    if self._held == (0, 0) or now - self._last_read < AGENT_SILENCE:
+                        self._send_held()
+                        self.counts["refreshes"] += 1
+                        warned = False
+                    elif not warned:
+                        warned = True
+                        log.warning("the robot agent stopped sampling: no keep-alive, the robot's watchdog "
+                                    "will stop it")
+            except (serial.SerialException, OSError, RobotLost) as exc:
+                self._lost = self._lost or f"link failed: {exc}"
+                return
+
+    def _on_packet(self, packet: Packet, now: float) -> None:
+        if packet.id in (P.SIP_STOPPED, P.SIP_MOVING):
+            try:
+                self._on_sip(Sip.decode(packet), now)
+            except P.PacketError:
+                self.counts["bad_sips"] += 1
+        elif packet.id == P.CONFIG_PACKET:
+            self._on_config(P.decode_config(packet))
+        elif packet.id == P.REFUSAL:
+            self._lost = f"refused: {P.FieldReader(packet.payload).string()}"
+        else:
+            self.counts["other_packets"] += 1
+
+    def _on_config(self, config: dict) -> None:
+        self.config = config
+        if config["sip_cycle"]:
+            self.sip_cycle = config["sip_cycle"] / 1000.0
+        if config["watchdog"]:
+            self.watchdog = config["watchdog"] / 1000.0
+        self._limits = tuple(m if m > 0 else top if top > 0 else fallback for m, top, fallback in (
+            (config["trans_vel_max"], config["trans_vel_top"], FALLBACK_LIMITS[0]),
+            (config["rot_vel_max"], config["rot_vel_top"], FALLBACK_LIMITS[1])))
+
+    def _on_sip(self, sip: Sip, now: float) -> None:
+        """Accumulate the odometry: 15-bit x/y and the heading wrap, so only deltas count."""
+        self.counts["sips"] += 1
+        if sip.stall_bumpers & 0x0101:
+            self.counts["stalled_sips"] += 1
+        if sip.flags & 0x20:
+            self.counts["estop_sips"] += 1
+        self._battery = sip.battery / 10.0
+        if self._last_raw is None:
+            x, y, th = sip.x, sip.y, sip.th
+        else:
+            ox, oy, oth = self._odometry[:3]
+            lx, ly, lth = self._last_raw
+            x, y = ox + _wrap(sip.x - lx, 0x8000), oy + _wrap(sip.y - ly, 0x8000)
+            th = oth + _wrap(sip.th - lth, P.TH_UNITS)
+        self._last_raw = (sip.x, sip.y, sip.th)
+        v = 0.5 * (sip.left + sip.right) * P.VEL_CONV
+        w = math.radians(sip.rotvel / 10.0) if sip.rotvel is not None else 0.5 * (sip.right - sip.left) * P.DIFF_CONV
+        self._odometry = (x, y, th, v, w, now)
+
+    # -- the adapter interface ----------------------------------------------------------------
+    def for_run(self, desc) -> "ArcosAdapter":
+        """This robot, placed at the run's initial pose; ConfigError if it cannot run ``desc``."""
+        kind = desc.model().kind
+        if kind != "velocity":
+            raise ConfigError(f"an ARCOS robot takes velocity commands; this run's plant is {kind!r}")
+        if desc.clock != "realtime":
+            raise ConfigError("an ARCOS robot keeps its own time: run it with --clock realtime")
+        if self.sip_cycle > desc.dt + 1e-9:
+            log.warning("the robot's SIP cycle (%.0f ms) is longer than the run's dt (%.0f ms): each sample "
+                        "takes the latest SIP", 1e3 * self.sip_cycle, 1e3 * desc.dt)
+        self.reset(desc.initial_pose)
+        self.counts.clear()  # status() reports each run's figures
+        self.rx.counts.clear()
+        return self
+
+    def reset(self, pose: Sequence[float]) -> None:
+        """Take the robot's present pose as ``pose`` (x [m], y [m], theta [rad]); the robot does not move."""
+        self._check()
+        self._origin = (tuple(float(p) for p in pose), self._odometry[:3])
+
+    def read(self) -> tuple[Vec, Vec]:
+        self._check()
+        self._last_read = time.monotonic()
+        x, y, th, v, w, _ = self._odometry
+        (px, py, pth), (ox, oy, oth) = self._origin
+        rot = pth - oth * P.ANGLE_CONV
+        dx, dy = (x - ox) * P.DIST_CONV, (y - oy) * P.DIST_CONV
+        c, s = math.cos(rot), math.sin(rot)
+        return (px + c * dx - s * dy, py + s * dx + c * dy, pth + (th - oth) * P.ANGLE_CONV), (v, w)
+
+    def command(self, u: Sequence[float]) -> None:
+        self._check()
+        held = []
+        for value, limit, scale in zip(u, self._limits, (1000.0, math.degrees(1.0))):
+            value = float(value)
+            if not math.isfinite(value):
+                self.counts["non_finite"] += 1
+                value = 0.0
+            raw = round(value * scale)
+            if abs(raw) > limit:
+                self.counts["clamped"] += 1
+                raw = int(math.copysign(limit, raw))
+            held.append(raw)
+        self._held = (held[0], held[1])
+        self._send_held()
+
+    def _send_held(self) -> None:
+        v, w = self._held
+        self._send(P.command(P.VEL, v) + P.command(P.RVEL, w))
+
+    def limits(self) -> tuple[float, float]:
+        return self._limits[0] / 1000.0, math.radians(self._limits[1])
+
+    @property
+    def received_at(self) -> float:
+        """When the SIP that ``read`` returns arrived [s, time.monotonic()]."""
+        self._check()
+        return self._odometry[5]
+
+    def status(self) -> dict:
+        """The link's figures since the run started: packets by kind, drops by reason, clamps, battery [V]."""
+        return {"robot": " ".join(self.identity), "link": str(self.url), "sip_cycle_ms": 1e3 * self.sip_cycle,
+                "battery_v": self._battery, **self.counts, "dropped": dict(self.rx.counts)}
+
+    def _check(self) -> None:
+        if self._lost:
+            raise RobotLost(f"{self.url}: {self._lost}")
+        if self._odometry is None:
+            raise RobotLost(f"{self.url}: no SIP yet")
+
+    def close(self) -> None:
+        """VEL 0, RVEL 0, ENABLE 0, CLOSE, as ARIA disconnects; then release the link."""
+        try:
+            if not self._lost:
+                self._held = (0, 0)
+                self._send_held()
+                self._send(P.command(P.ENABLE, 0))
+                time.sleep(0.1)
+                self._send(P.command(P.CLOSE, 1))
+                self.link.flush()
+        except RobotLost:
+            pass
+        finally:
+            self._stop.set()
+            if self._thread.is_alive():
+                self._thread.join(timeout=1.0)
+            self.link.close()
+
+
+def _wrap(delta: int, modulus: int) -> int:
+    """A raw counter's difference, taken the short way round a counter of ``modulus`` counts."""
+    half = modulus // 2
+    return (delta + half) % modulus - half

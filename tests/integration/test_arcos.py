@@ -1,0 +1,65 @@
+"""Three processes over real sockets: ``hil twin`` (ARCOS on TCP), ``hil robot --robot arcos+tcp://``
+and ``hil controller`` over Zenoh, in real time, as with a PatrolBot."""
+
+import json
+import signal
+import time
+
+import pytest
+
+from hil.demo import free_port
+
+from .conftest import start
+
+
+def start_twin(stop_all, *args):
+    """``hil twin`` on a free port, once it listens: (process, port)."""
+    port = free_port()
+    twin = start("twin", "--listen", f"127.0.0.1:{port}", *args)
+    stop_all.append(twin)
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        line = twin.stderr.readline()
+        if "listening" in line:
+            return twin, port
+        assert line or twin.poll() is None, "hil twin exited"
+    raise AssertionError("hil twin did not start listening")
+
+
+def test_the_robot_agent_drives_the_twin_over_arcos_and_tracks_the_lemniscate(stop_all, pair):
+    _, port = start_twin(stop_all, "--sip-cycle", "20")
+    agents = pair("arcos1")
+    robot = agents.robot("--robot", f"arcos+tcp://127.0.0.1:{port}", "--runs", "2")
+    ctrl = agents.run_controller("--scenario", "ch5-lemniscate", "--clock", "realtime", "--mode", "ca",
+                                 "--zeta", "0.8", "--set", "T=12", "--json")
+    assert ctrl.returncode == 0, ctrl.stderr
+    runs = json.loads(ctrl.stdout)["runs"]
+    assert [r["mode"] for r in runs] == ["tt", "ca"]
+    for run in runs:
+        assert run["max_err_second_half"] <= 0.1, run
+        link = run["robot_link"]
+        assert link["robot"] == "MobileSim Pioneer patrolbot-sh" and link["sip_cycle_ms"] == 20.0
+        assert 500 <= link["sips"] <= 650 and link["dropped"] == {} and link.get("clamped", 0) == 0  # 12 s at 20 ms
+    assert runs[1]["tx_actuator"] < runs[0]["tx_actuator"]
+    assert robot.wait(timeout=20) == 0
+
+
+def test_runs_the_robot_cannot_serve_are_refused_and_a_killed_twin_stops_the_robot_agent(stop_all, pair):
+    twin, port = start_twin(stop_all)
+    agents = pair("arcos2")
+    robot = agents.robot("--robot", f"arcos+tcp://127.0.0.1:{port}", "--give-up", "5")
+    lockstep = agents.run_controller("--scenario", "ch5-lemniscate", "--mode", "ca", "--zeta", "0.8")
+    assert lockstep.returncode == 1 and "run it with --clock realtime" in lockstep.stderr
+    ctrl = agents.controller("--scenario", "ch5-lemniscate", "--clock", "realtime", "--mode", "tt", "--set", "T=30")
+    time.sleep(4)
+    twin.send_signal(signal.SIGKILL)
+    assert robot.wait(timeout=15) == 1
+    assert "lost the robot" in robot.stderr.read()
+    assert ctrl.wait(timeout=15) == 1
+    assert "lost the robot" in ctrl.stderr.read()
+
+
+def test_a_robot_agent_whose_robot_is_not_there_exits_1_at_once(pair):
+    robot = pair("arcos3").robot("--robot", f"arcos+tcp://127.0.0.1:{free_port()}")
+    assert robot.wait(timeout=15) == 1
+    assert "cannot open arcos+tcp://127.0.0.1" in robot.stderr.read()

@@ -1,0 +1,190 @@
+"""The ARCOS adapter against the twin's ARCOS server over real TCP (and a pty for the serial path)."""
+
+import math
+import os
+import socket
+import threading
+import time
+
+import pytest
+
+from hil.errors import ConfigError
+from hil.models import VelocityRobot
+from robot_agent.adapters.arcos import ArcosAdapter, ArcosError, ArcosUrl, RobotLost
+from robot_agent.adapters.base import check_adapter
+from robot_agent.adapters.twin import TwinAdapter
+from robot_agent.arcos import packets as P
+from robot_agent.arcos.server import ArcosTwin, TwinServer
+
+
+def url(port):
+    return ArcosUrl.parse(f"arcos+tcp://127.0.0.1:{port}")
+
+
+@pytest.fixture
+def adapter(served):
+    twin, port, _ = served
+    a = ArcosAdapter.connect(url(port))
+    yield a, twin
+    a.close()
+
+
+@pytest.mark.parametrize("text,parsed", [
+    ("arcos+tcp://10.0.0.5", ArcosUrl("tcp", host="10.0.0.5", port=8101)),
+    ("arcos+tcp://robot.local:9000", ArcosUrl("tcp", host="robot.local", port=9000)),
+    ("arcos+serial:///dev/ttyUSB0", ArcosUrl("serial", device="/dev/ttyUSB0", baud=9600)),
+    ("arcos+serial:///dev/ttyS1?baud=38400", ArcosUrl("serial", device="/dev/ttyS1", baud=38400)),
+])
+def test_urls(text, parsed):
+    assert ArcosUrl.parse(text) == parsed
+
+
+@pytest.mark.parametrize("text,named", [
+    ("arcos+tcp://host:99999", "port"), ("arcos+tcp://", "HOST"), ("arcos+serial:///dev/ttyS0?baud=1234", "'1234'"),
+    ("arcos+serial:///dev/ttyS0?parity=E", "DEVICE"), ("ftp://x", "twin"), ("arcos+tcp://h:1?x=1", "HOST"),
+])
+def test_bad_urls_are_refused_naming_the_value(text, named):
+    with pytest.raises(ConfigError, match=named):
+        ArcosUrl.parse(text)
+
+
+def test_the_adapter_connects_and_passes_the_conformance_checker(served):
+    twin, port, _ = served
+    a = ArcosAdapter.connect(url(port))
+    assert a.identity == ("MobileSim", "Pioneer", "patrolbot-sh")
+    assert a.sip_cycle == 0.02 and a.watchdog == 2.0
+    assert a.limits() == pytest.approx((2.2, math.radians(150)))
+    check_adapter(a)
+    assert wait_for(lambda: not twin.open, 2.0)  # close() sent CLOSE
+
+
+def test_poses_start_at_the_runs_initial_pose_and_follow_the_robot(adapter):
+    a, twin = adapter
+    a.reset((1.0, -2.0, math.radians(90)))
+    q, nu = a.read()
+    assert q == pytest.approx((1.0, -2.0, math.radians(90))) and nu == (0.0, 0.0)
+    a.command((0.3, 0.0))
+    time.sleep(1.5)
+    (x, y, th), (v, w) = a.read()
+    (tx, ty, tth), (tv, tw) = twin.twin.read()
+    # the twin drives along its own x axis; the adapter places that along the run's heading (+y)
+    assert x == pytest.approx(1.0 - ty, abs=0.01) and y == pytest.approx(-2.0 + tx, abs=0.01)
+    assert v == pytest.approx(tv, abs=0.01) and th == pytest.approx(math.radians(90) + tth, abs=0.01)
+
+
+def test_commands_are_rounded_clamped_counted_and_never_nan(adapter):
+    a, twin = adapter
+    a.command((0.2504, math.radians(10.4)))
+    assert wait_for(lambda: twin.setpoint == [250, 10], 1.0)
+    a.command((5.0, -100.0))
+    assert wait_for(lambda: twin.setpoint == [2200, -150], 1.0) and a.counts["clamped"] == 2
+    a.command((math.nan, math.inf))
+    assert wait_for(lambda: twin.setpoint == [0, 0], 1.0) and a.counts["non_finite"] == 2
+
+
+def test_the_refresh_keeps_the_robot_moving_through_a_5_s_gap(adapter):
+    a, twin = adapter
+    a.command((0.3, 0.0))
+    end = time.monotonic() + 5.0
+    while time.monotonic() < end:  # the robot agent samples; no command for 5 s
+        a.read()
+        time.sleep(0.02)
+    assert twin.twin.target == (0.3, 0.0) and twin.counts["watchdog_stops"] == 0
+    assert a.counts["refreshes"] >= 10
+
+
+def test_a_robot_agent_that_stops_sampling_lets_the_watchdog_stop_the_robot(adapter):
+    a, twin = adapter
+    a.command((0.3, 0.0))
+    a.read()
+    assert wait_for(lambda: twin.counts["watchdog_stops"] == 1, 4.0)
+    assert twin.twin.target == (0.0, 0.0)
+
+
+def test_a_silent_port_fails_the_handshake_within_about_7_s():
+    listener = socket.create_server(("127.0.0.1", 0))  # accepts (backlog) and never answers
+    started = time.monotonic()
+    with pytest.raises(ArcosError, match="no robot responding.*6 SYNCs unanswered"):
+        ArcosAdapter.connect(url(listener.getsockname()[1]))
+    assert 5.5 < time.monotonic() - started < 8.0
+    listener.close()
+
+
+def test_nothing_listening_fails_at_once_with_a_clear_message():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    with pytest.raises(ArcosError, match="cannot open"):
+        ArcosAdapter.connect(url(port))
+
+
+def test_a_busy_twin_refuses_the_second_client_clearly(adapter, served):
+    with pytest.raises(ArcosError, match="refused the connection.*one client at a time"):
+        ArcosAdapter.connect(url(served[1]))
+
+
+def test_a_twin_that_stops_serving_makes_read_raise_robot_lost():
+    twin = ArcosTwin(TwinAdapter(VelocityRobot(), (0.0, 0.0, 0.0)), sip_cycle=0.02)
+    listener = socket.create_server(("127.0.0.1", 0))
+    stop = threading.Event()
+    thread = threading.Thread(target=TwinServer(twin, listener).run, args=(stop,), daemon=True)
+    thread.start()
+    a = ArcosAdapter.connect(url(listener.getsockname()[1]))
+    a.read()
+    stop.set()  # the server closes the client's socket on its way out
+    thread.join(5)
+    listener.close()
+    with pytest.raises(RobotLost, match="link failed"):
+        for _ in range(100):
+            a.read()
+            time.sleep(0.02)
+    with pytest.raises(RobotLost):
+        a.command((0.1, 0.0))
+    a.close()
+
+
+def test_the_robot_declines_runs_it_cannot_serve(adapter):
+    from hil import scenarios
+
+    a, _ = adapter
+    lockstep = scenarios.load("ch5-lemniscate").runs[0].descriptor
+    with pytest.raises(ConfigError, match="--clock realtime"):
+        a.for_run(lockstep)
+    torque = scenarios.load("ch4-circle", [("clock", "realtime")]).runs[0].descriptor
+    with pytest.raises(ConfigError, match="velocity commands"):
+        a.for_run(torque)
+    realtime = scenarios.load("ch5-lemniscate", [("clock", "realtime")]).runs[0].descriptor
+    assert a.for_run(realtime) is a
+
+
+def test_over_a_serial_line_the_adapter_switches_to_38400_baud():
+    """The serial path: pyserial on a pty's far end, the twin on its near end (a pty has no real
+    baud rate, so this checks the sequence, HOSTBAUD then the local switch and a PULSE answered)."""
+    near, far = os.openpty()
+    twin = ArcosTwin(TwinAdapter(VelocityRobot(), (0.0, 0.0, 0.0)), sip_cycle=0.05)
+    server = TwinServer(twin)
+    server.attach(near)
+    stop = threading.Event()
+    thread = threading.Thread(target=server.run, args=(stop,), daemon=True)
+    thread.start()
+    try:
+        a = ArcosAdapter.connect(ArcosUrl.parse(f"arcos+serial://{os.ttyname(far)}"))
+        assert a.link.baudrate == 38400 and twin.counts["ignored"] >= 1  # HOSTBAUD reached the twin
+        a.command((0.2, 0.0))
+        assert wait_for(lambda: twin.twin.target == (0.2, 0.0), 1.0)
+        a.close()
+        assert wait_for(lambda: not twin.open, 1.0)
+    finally:
+        stop.set()
+        thread.join(5)
+        os.close(near)
+        os.close(far)
+
+
+def wait_for(predicate, timeout):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(0.005)
+    return False

@@ -1,0 +1,206 @@
+"""The twin as an ARCOS robot (robot_agent/arcos/server.py): the protocol on explicit times, then over real TCP."""
+
+import math
+import socket
+import time
+
+import pytest
+
+from hil.models import VelocityRobot
+from robot_agent.adapters.twin import TwinAdapter
+from robot_agent.arcos import packets as P
+from robot_agent.arcos.packets import Packet, Receiver, Sip
+from robot_agent.arcos.server import ArcosTwin, SessionEnded
+
+
+def cmd(number, arg=None):
+    [packet] = Receiver().feed(P.command(number, arg), 0.0)
+    return packet
+
+
+def decoded(replies):
+    return [p for r in replies for p in Receiver().feed(r, 0.0)]
+
+
+@pytest.fixture
+def twin():
+    return ArcosTwin(TwinAdapter(VelocityRobot(), (0.0, 0.0, 0.0)), sip_cycle=0.02, watchdog=2.0, now=0.0)
+
+
+def connect(twin, t=0.0):
+    """ARIA's sequence: SYNC0, SYNC1, SYNC2, OPEN(1), ENABLE(1)."""
+    assert [p.id for p in decoded(twin.handle(cmd(0), t))] == [0]
+    assert [p.id for p in decoded(twin.handle(cmd(1), t))] == [1]
+    [ident] = decoded(twin.handle(cmd(2), t))
+    assert P.identity(ident) == ("MobileSim", "Pioneer", "patrolbot-sh")
+    twin.handle(cmd(P.OPEN, 1), t)
+    twin.handle(cmd(P.ENABLE, 1), t)
+
+
+def sip_at(twin, t):
+    twin.advance(t)
+    twin.next_sip = min(twin.next_sip, t)
+    [packet] = decoded(twin.due(t))
+    return Sip.decode(packet)
+
+
+def test_the_handshake_and_the_sip_stream(twin):
+    assert twin.due(0.0) == []  # no SIP before OPEN
+    connect(twin)
+    assert len(twin.due(0.0)) == 1 and twin.due(0.01) == [] and len(twin.due(0.02)) == 1
+    sip = sip_at(twin, 0.03)
+    assert sip.flags & 1 and (sip.x, sip.y, sip.th, sip.left, sip.right) == (0, 0, 0, 0, 0) and not sip.moving
+
+
+def test_config_reports_the_twin(twin):
+    connect(twin)
+    [packet] = decoded(twin.handle(cmd(P.CONFIG, 1), 0.0))
+    config = P.decode_config(packet)
+    assert (config["serial"], config["subclass"], config["sip_cycle"], config["watchdog"]) == ("SIM", "patrolbot-sh", 20, 2000)
+    assert (config["trans_vel_max"], config["rot_vel_max"], config["auto_baud"]) == (2200, 150, 2)
+
+
+def test_vel_and_rvel_drive_the_model_and_the_sip_reports_it(twin):
+    connect(twin)
+    twin.handle(cmd(P.VEL, 300), 0.0)
+    twin.handle(cmd(P.RVEL, -20), 0.0)
+    assert twin.twin.target == pytest.approx((0.3, math.radians(-20)))
+    sip = sip_at(twin, 1.5)
+    (x, y, th), (v, w) = twin.twin.read()
+    assert sip.moving and (sip.left + sip.right) / 2 == pytest.approx(1000 * v, abs=1)
+    assert sip.rotvel == round(math.degrees(w) * 10) and sip.left > sip.right  # turning right
+    assert (sip.x, sip.y) == (round(1000 * x), round(1000 * y) & 0x7FFF) and sip.th == round(th / P.ANGLE_CONV)
+
+
+def test_motors_start_disabled_and_enable_0_stops(twin):
+    for n in (0, 1, 2):
+        twin.handle(cmd(n), 0.0)
+    twin.handle(cmd(P.OPEN), 0.0)  # without an argument, as the manual has it
+    twin.handle(cmd(P.VEL, 300), 0.0)
+    assert twin.twin.target == (0.0, 0.0)
+    twin.handle(cmd(P.ENABLE, 1), 0.0)
+    assert twin.twin.target == (0.3, 0.0)
+    twin.handle(cmd(P.ENABLE, 0), 0.1)
+    assert twin.twin.target == (0.0, 0.0)
+
+
+def test_the_watchdog_stops_the_robot_2_s_after_the_last_packet_and_a_packet_revives_it(twin):
+    connect(twin)
+    twin.handle(cmd(P.VEL, 300), 0.0)
+    twin.advance(1.99)
+    assert twin.twin.target == (0.3, 0.0)
+    twin.advance(2.01)
+    assert twin.twin.target == (0.0, 0.0) and twin.counts["watchdog_stops"] == 1
+    twin.handle(cmd(P.PULSE), 3.0)
+    assert twin.twin.target == (0.3, 0.0)
+
+
+def test_vel2_setv_seta_stop_estop_seto(twin):
+    connect(twin)
+    twin.handle(cmd(P.VEL2, -1275), 0.0)  # left -5, right +5 units of 20 mm/s: turning on the spot
+    assert twin.setpoint == [0, round(math.degrees(100 * P.DIFF_CONV))]
+    twin.handle(cmd(P.SETV, 200), 0.0)
+    twin.handle(cmd(P.VEL, 300), 0.0)
+    assert twin.twin.target[0] == 0.2  # clamped to SETV
+    twin.handle(cmd(P.SETA, 100), 0.0)  # 0.1 m/s^2
+    twin.handle(cmd(P.SETV, 2200), 0.0)
+    twin.handle(cmd(P.VEL, 500), 0.0)
+    twin.advance(1.0)
+    assert twin.twin.u[0] == pytest.approx(0.3, abs=0.006)  # ramped 0.2 -> 0.3 over 1 s
+    twin.handle(cmd(P.STOP), 1.0)
+    assert twin.twin.target == (0.0, 0.0)
+    twin.handle(cmd(P.VEL, 300), 1.0)
+    twin.handle(cmd(P.ESTOP), 1.0)
+    assert twin.twin.u == (0.0, 0.0)  # the deceleration is overridden
+    twin.advance(3.0)
+    twin.handle(cmd(P.SETO), 3.0)
+    sip = sip_at(twin, 3.0)
+    assert (sip.x, sip.y, sip.th) == (0, 0, 0)
+
+
+def test_commands_before_open_are_ignored_and_close_ends_the_session(twin):
+    twin.handle(cmd(P.VEL, 300), 0.0)
+    assert twin.counts["ignored_before_open"] == 1
+    connect(twin)
+    twin.handle(cmd(P.VEL, 300), 0.0)
+    with pytest.raises(SessionEnded):
+        twin.handle(cmd(P.CLOSE, 1), 0.1)
+    assert not twin.open and twin.twin.target == (0.0, 0.0)
+    connect(twin, 0.2)  # ready for the next client
+
+
+# -- over TCP ---------------------------------------------------------------------------------
+
+class Client:
+    """A bare ARCOS client on a socket."""
+
+    def __init__(self, port):
+        self.sock = socket.create_connection(("127.0.0.1", port), timeout=2)
+        self.rx = Receiver()
+
+    def send(self, number, arg=None):
+        self.sock.sendall(P.command(number, arg))
+
+    def packets(self, duration):
+        out, end = [], time.monotonic() + duration
+        while time.monotonic() < end:
+            self.sock.settimeout(max(0.01, end - time.monotonic()))
+            try:
+                data = self.sock.recv(4096)
+            except socket.timeout:
+                break
+            if not data:
+                break
+            out += self.rx.feed(data, time.monotonic())
+        return out
+
+    def connect(self):
+        for n in (0, 1, 2):
+            self.send(n)
+            assert self.packets(0.3)[0].id == n
+        self.send(P.OPEN, 1)
+        self.send(P.ENABLE, 1)
+
+
+def wait_for(predicate, timeout):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return time.monotonic()
+        time.sleep(0.005)
+    return None
+
+
+def test_over_tcp_sips_come_every_cycle(served):
+    twin, port, _ = served
+    client = Client(port)
+    client.connect()
+    sips = [p for p in client.packets(1.0) if p.id in (P.SIP_STOPPED, P.SIP_MOVING)]
+    assert 40 <= len(sips) <= 52  # 20 ms cycle
+
+
+def test_over_tcp_the_watchdog_stops_the_robot_2_s_after_the_last_packet(served):
+    twin, port, _ = served
+    client = Client(port)
+    client.connect()
+    client.send(P.VEL, 300)
+    last = time.monotonic()
+    assert wait_for(lambda: twin.twin.target == (0.3, 0.0), 1.0)
+    stopped = wait_for(lambda: twin.twin.target == (0.0, 0.0), 3.0)
+    assert stopped is not None and 1.95 <= stopped - last <= 2.3
+
+
+def test_a_second_client_is_refused_and_a_vanished_one_frees_the_twin(served):
+    twin, port, server = served
+    first = Client(port)
+    first.connect()
+    second = Client(port)
+    [refusal] = second.packets(1.0)
+    assert refusal.id == P.REFUSAL and b"one client at a time" in refusal.payload
+    first.send(P.VEL, 300)
+    assert wait_for(lambda: twin.twin.target == (0.3, 0.0), 1.0)
+    first.sock.close()  # vanishes without CLOSE
+    assert wait_for(lambda: not twin.open and twin.twin.target == (0.0, 0.0), 1.0)
+    third = Client(port)
+    third.connect()
+    assert wait_for(lambda: twin.open, 1.0) and server.refused == 1
