@@ -36,9 +36,11 @@ def _twin(port: int, cycle_ms: int) -> subprocess.Popen:
 
 def _next_sip(adapter: ArcosAdapter, after: float) -> tuple[float, float]:
     """(arrival [s], v [mm/s]) of the first SIP that arrives after ``after``."""
-    while adapter.received_at <= after:
+    while True:
+        _, (v, _), arrival = adapter.stamped_read()
+        if arrival > after:
+            return arrival, 1000.0 * v
         time.sleep(0.0002)
-    return adapter.received_at, 1000.0 * adapter.read()[1][0]
 
 
 def round_trips(adapter: ArcosAdapter, trials: int, seed: int = 0) -> list[float]:
@@ -51,7 +53,7 @@ def round_trips(adapter: ArcosAdapter, trials: int, seed: int = 0) -> list[float
     """
     rng = random.Random(seed)
     out, goal = [], 0.0
-    t, _ = _next_sip(adapter, 0.0)
+    t = 0.0
     for i in range(trials):
         old, goal = goal, (1.0 if i % 2 == 0 else 0.0)
         history = []
@@ -63,7 +65,6 @@ def round_trips(adapter: ArcosAdapter, trials: int, seed: int = 0) -> list[float
         adapter.command((goal, 0.0))
         d2, d1 = history[1] - history[0], history[2] - history[1]
         last = history[2]
-        t = max(t, sent - 1.0)
         while True:
             t, v = _next_sip(adapter, t)
             ratio = d1 / d2 if abs(d2) > THRESHOLD else 1.0

@@ -266,10 +266,11 @@ def cmd_twin(args) -> int:
     from robot_agent.arcos import server
 
     try:
-        return server.main(args.listen, args.sip_cycle, args.watchdog, args.uncertain)
+        listener = server.listen(args.listen)
     except OSError as exc:
         print(f"hil twin: cannot listen on {args.listen[0]}:{args.listen[1]}: {exc.strerror or exc}", file=sys.stderr)
         return 1
+    return server.main(listener, args.sip_cycle, args.watchdog, args.uncertain)
 
 
 def cmd_controller(args) -> int:

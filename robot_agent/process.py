@@ -59,9 +59,11 @@ class RobotNode:
     """One robot id on one Zenoh session: the run queryable, liveliness, runs one at a time."""
 
     def __init__(self, session: zenoh.Session, robot_id: str, timeout: float = 10.0,
-                 adapter_for: Callable[[RunDescriptor], RobotAdapter] = TwinAdapter.for_run):
+                 adapter_for: Callable[[RunDescriptor], RobotAdapter] = TwinAdapter.for_run,
+                 robot_fault: Callable[[], str | None] = lambda: None):
         self.session, self.id, self.timeout = session, robot_id, timeout
         self.adapter_for = adapter_for  # the robot a run drives, or ConfigError if it cannot
+        self.robot_fault = robot_fault  # why the robot is out of reach between runs, or None
         self._pending: queue.Queue = queue.Queue()
         self._busy = threading.Lock()
         self._current: str | None = None  # the running run's controller token
@@ -114,6 +116,9 @@ class RobotNode:
             try:
                 request = self._pending.get(timeout=IDLE_POLL)
             except queue.Empty:
+                if fault := self.robot_fault():
+                    log.error("lost the robot between runs: %s", fault)
+                    return 1
                 continue
             try:
                 if self._run(request):
@@ -267,7 +272,8 @@ def main(conf: zenoh.Config, robot_id: str, robot: str = "twin", give_up: float 
     try:
         session = open_session(conf, give_up)
         try:
-            node = RobotNode(session, robot_id, timeout, arcos.for_run if arcos else TwinAdapter.for_run)
+            node = (RobotNode(session, robot_id, timeout, arcos.for_run, arcos.fault) if arcos
+                    else RobotNode(session, robot_id, timeout))
             try:
                 log.info("robot %s up (%s); waiting for runs", robot_id, robot)
                 return node.serve(give_up, runs)

@@ -13,10 +13,12 @@ from __future__ import annotations
 
 import logging
 import math
+import select
 import threading
 import time
 from collections import Counter
 from dataclasses import dataclass
+from typing import NamedTuple
 from typing import Sequence
 from urllib.parse import parse_qs, urlsplit
 
@@ -32,10 +34,10 @@ DEFAULT_PORT = 8101
 BAUDS = tuple(P.HOSTBAUD_CODES)
 SWITCH_BAUD = 38400  # the PatrolBot's SwitchToBaudRate
 FALLBACK_LIMITS = (2200, 500)  # [mm/s], [deg/s]: patrolbot-sh.p's MaxVelocity, MaxRVelocity (no CONFIG)
-READ_POLL = 0.05  # [s]
+READ_POLL = 0.05  # [s] longest wait for the link in one pass of the background thread
 SYNC_WAIT = 1.0  # [s] for each SYNC's answer
 SYNC_TRIES = 6  # unanswered SYNCs before giving up (ARIA: more than 5)
-REFRESH = 0.4  # [s] longest silence towards the robot (its watchdog is about 2 s; ARIA: 0.5 s)
+REFRESH = 0.4  # [s] longest silence towards the robot (ARIA: 0.5 s), or a quarter of its watchdog
 AGENT_SILENCE = 1.0  # [s] without a read() after which a non-zero command is no longer refreshed
 
 
@@ -87,19 +89,45 @@ class ArcosUrl:
         """The open link (raw 8N1 for a serial port)."""
         try:
             if self.scheme == "tcp":
-                return serial.serial_for_url(f"socket://{self.host}:{self.port}", timeout=READ_POLL)
-            return serial.Serial(self.device, self.baud, timeout=READ_POLL)
+                return serial.serial_for_url(f"socket://{self.host}:{self.port}", timeout=0)
+            return serial.Serial(self.device, self.baud, timeout=0)
         except (serial.SerialException, OSError, ValueError) as exc:
             raise ArcosError(f"cannot open {self}: {exc}") from None
+
+
+class Odometry:
+    """The robot's odometry from SIPs: 15-bit x/y counters and the heading, unwrapped by their deltas."""
+
+    def __init__(self) -> None:
+        self.x = self.y = self.th = 0  # [mm], [mm], [heading units]
+        self._raw: tuple[int, int, int] | None = None
+
+    def update(self, sip: Sip) -> None:
+        if self._raw is None:
+            self.x, self.y, self.th = sip.x, sip.y, sip.th
+        else:
+            rx, ry, rth = self._raw
+            self.x += _wrap(sip.x - rx, 0x8000)
+            self.y += _wrap(sip.y - ry, 0x8000)
+            self.th += _wrap(sip.th - rth, P.TH_UNITS)
+        self._raw = (sip.x, sip.y, sip.th)
+
+
+class Reading(NamedTuple):
+    """The latest SIP, decoded: odometry (x [mm], y [mm], th [units]), v [m/s], w [rad/s], arrival [s]."""
+
+    odometry: tuple[int, int, int]
+    v: float
+    w: float
+    arrival: float
 
 
 class ArcosAdapter(RobotAdapter):
     """An ARCOS robot behind the adapter interface; build it with ``connect``.
 
-    Poses come from the SIP odometry (15-bit x/y wrap-around deltas [mm], heading in 4096ths of
-    a turn), placed so that the pose at ``reset`` is the run's initial pose; velocities from the
-    wheel speeds (v = (L + R) / 2) and ROTVEL (w). Commands go out as VEL [mm/s] and RVEL
-    [deg/s], rounded, clamped to the limits of the robot's CONFIG (and counted).
+    Poses come from the SIP odometry, placed so that the pose at ``reset`` is the run's initial
+    pose; velocities from the wheel speeds (v = (L + R) / 2) and ROTVEL (w). Commands go out as
+    VEL [mm/s] and RVEL [deg/s], rounded, clamped to the limits of the robot's CONFIG (and counted).
     """
 
     realtime = True
@@ -112,12 +140,12 @@ class ArcosAdapter(RobotAdapter):
         self.config: dict | None = None
         self.sip_cycle = 0.1  # [s] until CONFIG says otherwise
         self.watchdog = 2.0  # [s]
-        self._limits = FALLBACK_LIMITS
+        self._limits = FALLBACK_LIMITS  # [mm/s], [deg/s]
         self._pending: list[Packet] = []
         self._write_lock = threading.Lock()
-        self._odometry: tuple | None = None  # (x [mm], y [mm], th [units], both accumulated; v, w; time)
-        self._last_raw: tuple[int, int, int] | None = None
-        self._origin = ((0.0, 0.0, 0.0), (0, 0, 0))  # (initial pose, odometry at reset)
+        self._odometry = Odometry()
+        self._reading: Reading | None = None
+        self._origin: tuple = ((0.0, 0.0, 0.0), (0, 0, 0))  # (the run's initial pose, odometry then)
         self._held = (0, 0)  # VEL [mm/s], RVEL [deg/s]
         self._last_sent = self._last_read = time.monotonic()
         self._lost: str | None = None
@@ -136,8 +164,11 @@ class ArcosAdapter(RobotAdapter):
                 adapter._switch_baud()
             adapter._send(P.command(P.ENABLE, 1))
             adapter._await_sip()
+        except (RobotLost, serial.SerialException, OSError, ValueError) as exc:
+            adapter._abandon()
+            raise ArcosError(f"{url}: {exc}") from None
         except BaseException:
-            adapter.link.close()
+            adapter._abandon()
             raise
         adapter._thread.start()
         name, cls_, sub = adapter.identity
@@ -148,23 +179,23 @@ class ArcosAdapter(RobotAdapter):
     # -- connecting ---------------------------------------------------------------------------
     def _handshake(self) -> None:
         """SYNC0, SYNC1, SYNC2, each after the previous one's echo, with ARIA's retries (section 2.2)."""
-        self.link.reset_input_buffer()
+        self._flush()
         started, expected, unanswered = time.monotonic(), 0, 0
         for _ in range(50):
             self._send(P.command(expected))
             reply = self._receive(SYNC_WAIT)
             if reply is None:
                 unanswered += 1
+                if unanswered >= SYNC_TRIES:
+                    raise ArcosError(f"no robot responding on {self.url}: {unanswered} SYNCs unanswered "
+                                     f"in {time.monotonic() - started:.1f} s")
                 if unanswered == 2 and self.url.scheme == "serial":
                     self._close_at_every_baud()
                 if unanswered > 3:
                     self._send(P.command(P.OPEN))  # "to dislodge"
-                if unanswered >= SYNC_TRIES:
-                    raise ArcosError(f"no robot responding on {self.url}: {unanswered} SYNCs unanswered "
-                                     f"in {time.monotonic() - started:.1f} s")
                 expected = 0
             elif reply.id == P.REFUSAL:
-                raise ArcosError(f"{self.url} refused the connection: {P.FieldReader(reply.payload).string()}")
+                raise self._refusal(reply)
             elif reply.id == expected == 2:
                 self.identity = P.identity(reply)
                 return
@@ -174,12 +205,27 @@ class ArcosAdapter(RobotAdapter):
                 for _ in range(2):
                     self._send(P.command(P.CLOSE, 1))
                     time.sleep(self.sip_cycle)
-                self.link.reset_input_buffer()
+                self._flush()
                 expected = 0
             else:
                 expected = 0
             time.sleep(0.08)
         raise ArcosError(f"no handshake with {self.url} after 50 tries")
+
+    def _refusal(self, packet: Packet) -> ArcosError:
+        return ArcosError(f"{self.url} refused the connection: {P.FieldReader(packet.payload).string()}")
+
+    def _flush(self) -> None:
+        """Discard what the robot sent so far (but not a refusal: that is the answer)."""
+        self._pending.clear()
+        while True:
+            packets = self._read_chunk(0.0)
+            if not packets and not self.link.in_waiting:
+                break
+            for packet in packets:
+                if packet.id == P.REFUSAL:
+                    raise self._refusal(packet)
+        self.rx.buf.clear()
 
     def _close_at_every_baud(self) -> None:
         """A robot left at another baud rate is closed at each (ARIA does this on serial links)."""
@@ -206,16 +252,18 @@ class ArcosAdapter(RobotAdapter):
             log.warning("%s sent no CONFIG: limits %d mm/s, %d deg/s (PatrolBot maxima)", self.url, *FALLBACK_LIMITS)
 
     def _switch_baud(self) -> None:
-        """ARIA's switch to 38400 baud: only if CONFIG's AutoBaud is 2 (section 2.2, step 5)."""
+        """ARIA's switch to 38400 baud: only if CONFIG's AutoBaud is 2 (section 2.2, step 5). Only a
+        packet that arrives after the switch counts as the robot's answer."""
         old = self.link.baudrate
         if not (self.config and self.config["auto_baud"] == 2 and SWITCH_BAUD > old):
             return
-        self.link.reset_input_buffer()
+        self._flush()
         self._send(P.command(P.HOSTBAUD, P.HOSTBAUD_CODES[SWITCH_BAUD]))
         self.link.flush()
         time.sleep(0.01)
         self.link.baudrate = SWITCH_BAUD
         time.sleep(0.01)
+        self._flush()
         deadline = time.monotonic() + 0.9
         while time.monotonic() < deadline:
             self._send(P.command(P.PULSE))
@@ -226,59 +274,75 @@ class ArcosAdapter(RobotAdapter):
                 return
         log.warning("%s: no answer at %d baud, back to %d", self.url, SWITCH_BAUD, old)
         self.link.baudrate = old
+        self._flush()
 
     def _await_sip(self) -> None:
         deadline = time.monotonic() + max(2.0, 5 * self.sip_cycle)
-        while self._odometry is None:
+        while self._reading is None:
             if time.monotonic() > deadline:
                 raise ArcosError(f"{self.url} sent no SIP after OPEN")
             packet = self._receive(0.1)
             if packet is not None:
                 self._on_packet(packet, time.monotonic())
 
+    def _abandon(self) -> None:
+        """A connection attempt failed: leave the robot closed, motors off, if it can still hear."""
+        try:
+            self._send(P.command(P.ENABLE, 0) + P.command(P.CLOSE, 1))
+        except RobotLost:
+            pass
+        self.link.close()
+
     # -- the link -----------------------------------------------------------------------------
     def _send(self, data: bytes) -> None:
         with self._write_lock:
-            try:
-                self.link.write(data)
-            except (serial.SerialException, OSError) as exc:
-                self._lost = self._lost or f"write failed: {exc}"
-                raise RobotLost(f"{self.url}: {self._lost}") from None
-            self._last_sent = time.monotonic()
+            self._write(data)
 
-    def _read_chunk(self) -> list[Packet]:
-        data = self.link.read(max(1, self.link.in_waiting))
+    def _write(self, data: bytes) -> None:
+        try:
+            self.link.write(data)
+        except (serial.SerialException, OSError) as exc:
+            self._lost = self._lost or f"write failed: {exc}"
+            raise RobotLost(f"{self.url}: {self._lost}") from None
+        self._last_sent = time.monotonic()
+
+    def _read_chunk(self, wait: float) -> list[Packet]:
+        """The packets completed by what arrives within ``wait`` [s]; a partial packet left
+        waiting while the link is idle is dropped as truncated."""
+        ready, _, _ = select.select([self.link.fileno()], [], [], wait)
         now = time.monotonic()
-        packets = self.rx.feed(data, now)
-        self.rx.expire(now)
-        return packets
+        if not ready:
+            self.rx.expire(now)
+            return []
+        return self.rx.feed(self.link.read(4096), now)
 
     def _receive(self, timeout: float) -> Packet | None:
         """The next packet within ``timeout`` [s] (before the background thread runs)."""
         deadline = time.monotonic() + timeout
         while not self._pending:
-            if time.monotonic() > deadline:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
                 return None
             try:
-                self._pending += self._read_chunk()
+                self._pending += self._read_chunk(min(remaining, READ_POLL))
             except (serial.SerialException, OSError) as exc:
                 raise ArcosError(f"{self.url}: {exc}") from None
         return self._pending.pop(0)
 
     def _run(self) -> None:
         """The background thread: decode packets, feed the watchdog, notice a silent robot."""
-        for packet in self._pending:
+        pending, self._pending = self._pending, []
+        for packet in pending:
             self._on_packet(packet, time.monotonic())
+        refresh = min(REFRESH, self.watchdog / 4)
         warned = False
-        while not self._stop.is_set():
-            try:
-                for packet in self._read_chunk():
+        try:
+            while not self._stop.is_set() and not self._lost:
+                for packet in self._read_chunk(READ_POLL):
                     self._on_packet(packet, time.monotonic())
                 now = time.monotonic()
-                if now - self._odometry[5] > max(1.0, 10 * self.sip_cycle):
-                    self._lost = f"no SIP for {now - self._odometry[5]:.1f} s"
-                    return
-                if now - self._last_sent >= REFRESH:
+                self._lost = self._lost or self._silence(now)
+                if now - self._last_sent >= refresh and not self._lost:
                     if self._held == (0, 0) or now - self._last_read < AGENT_SILENCE:
                         self._send_held()
                         self.counts["refreshes"] += 1
@@ -287,9 +351,12 @@ class ArcosAdapter(RobotAdapter):
                         warned = True
                         log.warning("the robot agent stopped sampling: no keep-alive, the robot's watchdog "
                                     "will stop it")
-            except (serial.SerialException, OSError, RobotLost) as exc:
-                self._lost = self._lost or f"link failed: {exc}"
-                return
+        except Exception as exc:  # the link failed, or anything else: the adapter must not go on blind
+            self._lost = self._lost or f"link failed: {exc}"
+
+    def _silence(self, now: float) -> str | None:
+        age = now - self._reading.arrival
+        return f"no SIP for {age:.1f} s" if age > max(1.0, 10 * self.sip_cycle) else None
 
     def _on_packet(self, packet: Packet, now: float) -> None:
         if packet.id in (P.SIP_STOPPED, P.SIP_MOVING):
@@ -310,29 +377,22 @@ class ArcosAdapter(RobotAdapter):
             self.sip_cycle = config["sip_cycle"] / 1000.0
         if config["watchdog"]:
             self.watchdog = config["watchdog"] / 1000.0
-        self._limits = tuple(m if m > 0 else top if top > 0 else fallback for m, top, fallback in (
+        self._limits = tuple(min(P.INT_MAX, m if m > 0 else top if top > 0 else fallback) for m, top, fallback in (
             (config["trans_vel_max"], config["trans_vel_top"], FALLBACK_LIMITS[0]),
             (config["rot_vel_max"], config["rot_vel_top"], FALLBACK_LIMITS[1])))
 
     def _on_sip(self, sip: Sip, now: float) -> None:
-        """Accumulate the odometry: 15-bit x/y and the heading wrap, so only deltas count."""
         self.counts["sips"] += 1
         if sip.stall_bumpers & 0x0101:
             self.counts["stalled_sips"] += 1
         if sip.flags & 0x20:
             self.counts["estop_sips"] += 1
         self._battery = sip.battery / 10.0
-        if self._last_raw is None:
-            x, y, th = sip.x, sip.y, sip.th
-        else:
-            ox, oy, oth = self._odometry[:3]
-            lx, ly, lth = self._last_raw
-            x, y = ox + _wrap(sip.x - lx, 0x8000), oy + _wrap(sip.y - ly, 0x8000)
-            th = oth + _wrap(sip.th - lth, P.TH_UNITS)
-        self._last_raw = (sip.x, sip.y, sip.th)
+        odo = self._odometry
+        odo.update(sip)
         v = 0.5 * (sip.left + sip.right) * P.VEL_CONV
         w = math.radians(sip.rotvel / 10.0) if sip.rotvel is not None else 0.5 * (sip.right - sip.left) * P.DIFF_CONV
-        self._odometry = (x, y, th, v, w, now)
+        self._reading = Reading((odo.x, odo.y, odo.th), v, w, now)
 
     # -- the adapter interface ----------------------------------------------------------------
     def for_run(self, desc) -> "ArcosAdapter":
@@ -353,17 +413,23 @@ class ArcosAdapter(RobotAdapter):
     def reset(self, pose: Sequence[float]) -> None:
         """Take the robot's present pose as ``pose`` (x [m], y [m], theta [rad]); the robot does not move."""
         self._check()
-        self._origin = (tuple(float(p) for p in pose), self._odometry[:3])
+        self._origin = (tuple(float(p) for p in pose), self._reading.odometry)
 
     def read(self) -> tuple[Vec, Vec]:
+        q, nu, _ = self.stamped_read()
+        return q, nu
+
+    def stamped_read(self) -> tuple[Vec, Vec, float]:
+        """(q, nu) as ``read`` gives them, and when their SIP arrived [s, time.monotonic()]."""
         self._check()
         self._last_read = time.monotonic()
-        x, y, th, v, w, _ = self._odometry
-        (px, py, pth), (ox, oy, oth) = self._origin
+        reading = self._reading
+        (x, y, th), ((px, py, pth), (ox, oy, oth)) = reading.odometry, self._origin
         rot = pth - oth * P.ANGLE_CONV
         dx, dy = (x - ox) * P.DIST_CONV, (y - oy) * P.DIST_CONV
         c, s = math.cos(rot), math.sin(rot)
-        return (px + c * dx - s * dy, py + s * dx + c * dy, pth + (th - oth) * P.ANGLE_CONV), (v, w)
+        q = (px + c * dx - s * dy, py + s * dx + c * dy, pth + (th - oth) * P.ANGLE_CONV)
+        return q, (reading.v, reading.w), reading.arrival
 
     def command(self, u: Sequence[float]) -> None:
         self._check()
@@ -373,26 +439,34 @@ class ArcosAdapter(RobotAdapter):
             if not math.isfinite(value):
                 self.counts["non_finite"] += 1
                 value = 0.0
-            raw = round(value * scale)
-            if abs(raw) > limit:
+            if abs(value * scale) > limit:
                 self.counts["clamped"] += 1
-                raw = int(math.copysign(limit, raw))
-            held.append(raw)
-        self._held = (held[0], held[1])
-        self._send_held()
+                value = math.copysign(limit / scale, value)
+            held.append(round(value * scale))
+        with self._write_lock:
+            self._held = (held[0], held[1])
+            self._write(self._held_packets())
 
     def _send_held(self) -> None:
+        with self._write_lock:
+            self._write(self._held_packets())
+
+    def _held_packets(self) -> bytes:
         v, w = self._held
-        self._send(P.command(P.VEL, v) + P.command(P.RVEL, w))
+        return P.command(P.VEL, v) + P.command(P.RVEL, w)
 
     def limits(self) -> tuple[float, float]:
         return self._limits[0] / 1000.0, math.radians(self._limits[1])
 
-    @property
-    def received_at(self) -> float:
-        """When the SIP that ``read`` returns arrived [s, time.monotonic()]."""
-        self._check()
-        return self._odometry[5]
+    def fault(self) -> str | None:
+        """Why the robot is out of reach (a broken link, no SIP lately, a dead reader), or None."""
+        if self._lost:
+            return self._lost
+        if self._reading is None:
+            return "no SIP yet"
+        if self._thread.ident is not None and not self._thread.is_alive():
+            return "the link's reader stopped"
+        return self._silence(time.monotonic())
 
     def status(self) -> dict:
         """The link's figures since the run started: packets by kind, drops by reason, clamps, battery [V]."""
@@ -400,27 +474,26 @@ class ArcosAdapter(RobotAdapter):
                 "battery_v": self._battery, **self.counts, "dropped": dict(self.rx.counts)}
 
     def _check(self) -> None:
-        if self._lost:
-            raise RobotLost(f"{self.url}: {self._lost}")
-        if self._odometry is None:
-            raise RobotLost(f"{self.url}: no SIP yet")
+        fault = self.fault()
+        if fault:
+            raise RobotLost(f"{self.url}: {fault}")
 
     def close(self) -> None:
-        """VEL 0, RVEL 0, ENABLE 0, CLOSE, as ARIA disconnects; then release the link."""
+        """VEL 0, RVEL 0, ENABLE 0, CLOSE, as ARIA disconnects (tried even when the robot seems
+        lost: a link that still carries bytes gets the robot stopped); then release the link."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=1.0)
         try:
-            if not self._lost:
+            with self._write_lock:
                 self._held = (0, 0)
-                self._send_held()
-                self._send(P.command(P.ENABLE, 0))
-                time.sleep(0.1)
-                self._send(P.command(P.CLOSE, 1))
-                self.link.flush()
-        except RobotLost:
+                self._write(self._held_packets() + P.command(P.ENABLE, 0))
+            time.sleep(0.1)
+            self._send(P.command(P.CLOSE, 1))
+            self.link.flush()
+        except (RobotLost, serial.SerialException, OSError):
             pass
         finally:
-            self._stop.set()
-            if self._thread.is_alive():
-                self._thread.join(timeout=1.0)
             self.link.close()
 
 

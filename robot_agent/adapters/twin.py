@@ -54,6 +54,11 @@ class TwinAdapter(RobotAdapter):
         if not self._ramped():
             self.u = self.target
 
+    def halt(self) -> None:
+        """Zero the command and the input at once, past any deceleration ramp (an e-stop)."""
+        self.command((0.0, 0.0))
+        self.u = (0.0, 0.0)
+
     def set_ramp(self, index: int, rate: float, decel: bool = False) -> None:
         """Limit how fast input ``index`` speeds up (or, with ``decel``, slows down) [unit/s]; inf: at once."""
         self.ramp[index][int(decel)] = rate if rate > 0 else math.inf

@@ -71,8 +71,6 @@ def command(number: int, arg: int | str | None = None) -> bytes:
         return Packet(number).encode()
     if isinstance(arg, str):
         data = arg.encode("ascii")
-        if len(data) > 199:
-            raise PacketError(f"string argument of {len(data)} chars (at most 199)")
         return Packet(number, bytes([STRARG, len(data)]) + data + b"\0").encode()
     if not isinstance(arg, int) or abs(arg) > INT_MAX:
         raise PacketError(f"command {number}: argument {arg!r} is not an int within +-{INT_MAX}")
@@ -96,8 +94,9 @@ class Receiver:
     """Packets out of a byte stream, resynchronising after garbage, bad checksums and truncation.
 
     ``counts`` tallies ``garbage_bytes`` (skipped while looking for a packet start),
-    ``bad_checksum`` and ``truncated`` packets (cut short: the next packet starts inside it, or
-    its next byte did not come within STALE_PARTIAL seconds).
+    ``bad_length`` (a byte count below 3), ``bad_checksum`` and ``truncated`` packets (cut short:
+    a packet start inside it, or its next byte did not come within STALE_PARTIAL seconds). After
+    a bad packet the scan resumes right after its sync bytes, so a packet inside it is kept.
     """
 
     def __init__(self) -> None:
@@ -107,8 +106,6 @@ class Receiver:
 
     def feed(self, data: bytes, now: float) -> list[Packet]:
         """Add the bytes received at ``now`` [s]; the complete, valid packets they finish."""
-        if self.buf and data and now - self._last_byte > STALE_PARTIAL:
-            self._drop_partial()
         if data:
             self._last_byte = now
         self.buf += data
@@ -118,7 +115,8 @@ class Receiver:
         return out
 
     def expire(self, now: float) -> None:
-        """Drop a partial packet whose next byte is overdue."""
+        """Drop a partial packet whose next byte is overdue. Call it when the link has nothing
+        waiting: bytes that were merely read late must not count as late."""
         if self.buf and now - self._last_byte > STALE_PARTIAL:
             self._drop_partial()
 
@@ -147,7 +145,7 @@ class Receiver:
                 return None
             n = buf[2]
             if n < 3:
-                self.counts["bad_checksum"] += 1
+                self.counts["bad_length"] += 1
                 del buf[:2]
                 continue
             if len(buf) < 3 + n:

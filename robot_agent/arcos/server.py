@@ -17,7 +17,7 @@ import select
 import socket
 import threading
 import time
-from collections import Counter
+from collections import Counter, deque
 
 from robot_agent.adapters.twin import TwinAdapter
 from robot_agent.arcos import packets as P
@@ -46,6 +46,7 @@ class ArcosTwin:
         self.top = (round(v_max * 1000), round(math.degrees(w_max)))  # [mm/s], [deg/s]
         self.t = time.monotonic() if now is None else now
         self.counts: Counter = Counter()
+        self.received: deque = deque(maxlen=64)  # the latest client commands, (number, argument)
         self._odometry_origin = twin.x[:3]
         self._idle()
 
@@ -77,7 +78,9 @@ class ArcosTwin:
         """The SIPs due by ``now`` (at most one: a late loop skips, it does not burst)."""
         if not self.open or now < self.next_sip:
             return []
-        self.next_sip = max(self.next_sip + self.sip_cycle, now)
+        self.next_sip += self.sip_cycle
+        if self.next_sip <= now:
+            self.next_sip = now + self.sip_cycle
         return [self.sip().packet().encode()]
 
     def wake_at(self) -> float:
@@ -86,7 +89,8 @@ class ArcosTwin:
 
     # -- sessions -----------------------------------------------------------------------------
     def end_session(self, why: str) -> None:
-        log.info("session ended (%s); robot stopped, ready for the next client", why)
+        if self.open or self.identified:
+            log.info("session ended (%s); robot stopped, ready for the next client", why)
         self._idle()
 
     def handle(self, packet: Packet, now: float) -> list[bytes]:
@@ -97,8 +101,9 @@ class ArcosTwin:
             self.expired = False  # "revives upon receipt of a client command"
             self._apply()
         number, arg = packet.id, P.command_argument(packet)
+        self.received.append((number, arg))
         if number in (P.PULSE, P.OPEN, P.CLOSE) and not self.open:
-            return self._sync(number, now)
+            return self._sync(number, arg, now)
         if not self.open:
             self.counts["ignored_before_open"] += 1
             return []
@@ -108,9 +113,14 @@ class ArcosTwin:
             return []
         return handler(self, arg) or []
 
-    def _sync(self, number: int, now: float) -> list[bytes]:
-        """Before OPEN: echo SYNC0 and SYNC1, answer SYNC2 with the robot's identity (in whatever
-        order they come, as AMRISim does); after SYNC2, OPEN starts the SIPs and CLOSE ends."""
+    def _sync(self, number: int, arg, now: float) -> list[bytes]:
+        """Before OPEN: echo SYNC0 and SYNC1 and answer SYNC2 (command 2 without an argument) with
+        the robot's identity, in whatever order they come, as AMRISim does; SYNC0 starts over.
+        After SYNC2, OPEN starts the SIPs. CLOSE (2 with an argument) ends the session."""
+        if number == P.CLOSE and (arg is not None or self.identified):
+            self._close_session(None)
+        if number == P.PULSE:
+            self.identified = False
         if not self.identified:
             if number == 2:
                 self.identified = True
@@ -119,8 +129,6 @@ class ArcosTwin:
         if number == P.OPEN:
             self.open, self.next_sip = True, now
             log.info("session open")
-        elif number == P.CLOSE:
-            self._close(None)
         return []
 
     # -- commands -----------------------------------------------------------------------------
@@ -194,22 +202,24 @@ class ArcosTwin:
         self.setpoint = [0, 0]
         self._apply()
 
-    def _estop(self, _arg) -> None:
-        """Stop overriding the deceleration: the input drops to zero at once."""
-        self.setpoint = [0, 0]
-        self._apply()
-        self.twin.u = (0.0, 0.0)
+    def _estop(self, arg) -> None:
+        """Stop overriding the deceleration: the input drops to zero at once (ESTOP 0 releases,
+        which needs nothing here: the setpoints stay zero until the next VEL/RVEL)."""
+        if arg != 0:
+            self.setpoint = [0, 0]
+            self._apply()
+            self.twin.halt()
 
     def _seto(self, _arg) -> None:
         self._odometry_origin = self.twin.x[:3]
 
-    def _close(self, _arg) -> None:
+    def _close_session(self, _arg) -> None:
         self.end_session("CLOSE")
         raise SessionEnded
 
     _COMMANDS = {
         P.ENABLE: _enable, P.VEL: _vel, P.RVEL: _rvel, P.VEL2: _vel2, P.STOP: _stop, P.ESTOP: _estop,
-        P.SETO: _seto, P.CLOSE: _close, P.PULSE: lambda self, arg: None,
+        P.SETO: _seto, P.CLOSE: _close_session, P.PULSE: lambda self, arg: None,
         P.OPEN: lambda self, arg: None,
         P.CONFIG: lambda self, arg: [self.config()],
         P.SETV: lambda self, arg: self._set_max(0, arg), P.SETRV: lambda self, arg: self._set_max(1, arg),
@@ -218,7 +228,7 @@ class ArcosTwin:
 
 
 class SessionEnded(Exception):
-    """The client closed its session."""
+    """The client closed its session (it may open another on the same link)."""
 
 
 def _int8(byte: int) -> int:
@@ -240,8 +250,8 @@ class TwinServer:
         self.refused = 0
 
     def attach(self, fd: int, close=None) -> None:
-        """Serve the client on ``fd``; ``close`` ends its link when its session ends (None: a line
-        that stays attached, such as a serial port)."""
+        """Serve the client on ``fd`` until it leaves; ``close`` then ends the link (None: a line
+        such as a serial port, which stays attached unless it fails)."""
         self.client, self._close, self._rx, self._heard = fd, close, Receiver(), time.monotonic()
         self.sessions += 1
 
@@ -273,13 +283,17 @@ class TwinServer:
                 self._send(self.twin.due(now))
 
     def _accept(self) -> None:
-        conn, addr = self.listener.accept()
+        try:
+            conn, addr = self.listener.accept()
+        except OSError:  # the client gave up before we took it
+            return
         if self.client is not None:
             self.refused += 1
             log.warning("refused %s:%d: another client is connected", *addr[:2])
-            text = b"hil twin: busy, one client at a time\0"
             try:
-                conn.sendall(Packet(P.REFUSAL, text).encode())
+                conn.sendall(Packet(P.REFUSAL, b"hil twin: busy, one client at a time\0").encode())
+            except OSError:
+                pass
             finally:
                 conn.close()
             return
@@ -299,8 +313,8 @@ class TwinServer:
         for packet in self._rx.feed(data, now):
             try:
                 replies = self.twin.handle(packet, now)
-            except SessionEnded:
-                self._end("client closed", notify=False)
+            except SessionEnded:  # the twin is idle again; the link stays until the client leaves
+                self._rx.buf.clear()
                 return
             self._send(replies)
 
@@ -311,24 +325,29 @@ class TwinServer:
         except OSError:
             self._end("client vanished", detach=True)
 
-    def _end(self, why: str, notify: bool = True, detach: bool = False) -> None:
+    def _end(self, why: str, detach: bool = False) -> None:
+        """The client left (or must): stop the robot; close its link, or keep a line attached
+        unless it failed (``detach``)."""
         for reason, n in self._rx.counts.items():
             self.twin.counts[reason] += n
         self._rx = Receiver()
-        if notify:
-            self.twin.end_session(why)
+        self.twin.end_session(why)
         if self._close is not None:
             self._close()
         if self._close is not None or detach:
             self.client = None
 
 
-def main(listen: tuple[str, int], sip_cycle: float = 0.1, watchdog: float = 2.0, uncertain: bool = False) -> int:
-    """``hil twin``: serve the PatrolBot twin over ARCOS on TCP until stopped."""
+def listen(address: tuple[str, int]) -> socket.socket:
+    """A TCP listener on (host, port); OSError if the address cannot be had."""
+    return socket.create_server(address)
+
+
+def main(listener: socket.socket, sip_cycle: float = 0.1, watchdog: float = 2.0, uncertain: bool = False) -> int:
+    """``hil twin``: serve the PatrolBot twin over ARCOS on ``listener`` until stopped."""
     from hil.models import VelocityRobot
 
     twin = ArcosTwin(TwinAdapter(VelocityRobot(uncertain=uncertain), (0.0, 0.0, 0.0)), sip_cycle, watchdog)
-    listener = socket.create_server(listen, reuse_port=False)
     log.info("twin listening on %s:%d (ARCOS, SIP cycle %.0f ms, watchdog %.1f s)",
              *listener.getsockname()[:2], sip_cycle * 1000, watchdog)
     try:

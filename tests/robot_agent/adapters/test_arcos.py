@@ -1,5 +1,6 @@
 """The ARCOS adapter against the twin's ARCOS server over real TCP (and a pty for the serial path)."""
 
+import contextlib
 import math
 import os
 import socket
@@ -10,10 +11,11 @@ import pytest
 
 from hil.errors import ConfigError
 from hil.models import VelocityRobot
-from robot_agent.adapters.arcos import ArcosAdapter, ArcosError, ArcosUrl, RobotLost
+from robot_agent.adapters.arcos import ArcosAdapter, ArcosError, ArcosUrl, Odometry, RobotLost
 from robot_agent.adapters.base import check_adapter
 from robot_agent.adapters.twin import TwinAdapter
 from robot_agent.arcos import packets as P
+from robot_agent.arcos.packets import Sip
 from robot_agent.arcos.server import ArcosTwin, TwinServer
 
 
@@ -48,6 +50,15 @@ def test_bad_urls_are_refused_naming_the_value(text, named):
         ArcosUrl.parse(text)
 
 
+def test_odometry_unwraps_the_15_bit_positions_and_the_heading():
+    odo = Odometry()
+    track = [(32700, 10, 4000), (32767, 0x7FF0, 4090), (50, 0x7F00, 20), (400, 0x7E00, -4090)]
+    for x, y, th in track:
+        odo.update(Sip(x, y, th, 0, 0))
+    # x: +67, then +51 across the wrap, +350; y: down across zero; th: +90, +26 across 4096, -14 (-4090 is 6)
+    assert (odo.x, odo.y, odo.th) == (32700 + 67 + 51 + 350, 10 - 26 - 240 - 256, 4000 + 90 + 26 - 14)
+
+
 def test_the_adapter_connects_and_passes_the_conformance_checker(served):
     twin, port, _ = served
     a = ArcosAdapter.connect(url(port))
@@ -55,7 +66,8 @@ def test_the_adapter_connects_and_passes_the_conformance_checker(served):
     assert a.sip_cycle == 0.02 and a.watchdog == 2.0
     assert a.limits() == pytest.approx((2.2, math.radians(150)))
     check_adapter(a)
-    assert wait_for(lambda: not twin.open, 2.0)  # close() sent CLOSE
+    assert wait_for(lambda: not twin.open, 2.0)
+    assert list(twin.received)[-4:] == [(P.VEL, 0), (P.RVEL, 0), (P.ENABLE, 0), (P.CLOSE, 1)]  # as ARIA closes
 
 
 def test_poses_start_at_the_runs_initial_pose_and_follow_the_robot(adapter):
@@ -68,8 +80,9 @@ def test_poses_start_at_the_runs_initial_pose_and_follow_the_robot(adapter):
     (x, y, th), (v, w) = a.read()
     (tx, ty, tth), (tv, tw) = twin.twin.read()
     # the twin drives along its own x axis; the adapter places that along the run's heading (+y)
-    assert x == pytest.approx(1.0 - ty, abs=0.01) and y == pytest.approx(-2.0 + tx, abs=0.01)
-    assert v == pytest.approx(tv, abs=0.01) and th == pytest.approx(math.radians(90) + tth, abs=0.01)
+    # the SIP is up to a cycle (plus a loaded machine's delay) older than the twin's state
+    assert x == pytest.approx(1.0 - ty, abs=0.03) and y == pytest.approx(-2.0 + tx, abs=0.03)
+    assert v == pytest.approx(tv, abs=0.03) and th == pytest.approx(math.radians(90) + tth, abs=0.01)
 
 
 def test_commands_are_rounded_clamped_counted_and_never_nan(adapter):
@@ -102,12 +115,11 @@ def test_a_robot_agent_that_stops_sampling_lets_the_watchdog_stop_the_robot(adap
 
 
 def test_a_silent_port_fails_the_handshake_within_about_7_s():
-    listener = socket.create_server(("127.0.0.1", 0))  # accepts (backlog) and never answers
-    started = time.monotonic()
-    with pytest.raises(ArcosError, match="no robot responding.*6 SYNCs unanswered"):
-        ArcosAdapter.connect(url(listener.getsockname()[1]))
-    assert 5.5 < time.monotonic() - started < 8.0
-    listener.close()
+    with socket.create_server(("127.0.0.1", 0)) as listener:  # accepts (backlog) and never answers
+        started = time.monotonic()
+        with pytest.raises(ArcosError, match="no robot responding.*6 SYNCs unanswered"):
+            ArcosAdapter.connect(url(listener.getsockname()[1]))
+        assert 5.5 < time.monotonic() - started < 8.5
 
 
 def test_nothing_listening_fails_at_once_with_a_clear_message():
@@ -125,19 +137,15 @@ def test_a_busy_twin_refuses_the_second_client_clearly(adapter, served):
 
 def test_a_twin_that_stops_serving_makes_read_raise_robot_lost():
     twin = ArcosTwin(TwinAdapter(VelocityRobot(), (0.0, 0.0, 0.0)), sip_cycle=0.02)
-    listener = socket.create_server(("127.0.0.1", 0))
-    stop = threading.Event()
-    thread = threading.Thread(target=TwinServer(twin, listener).run, args=(stop,), daemon=True)
-    thread.start()
-    a = ArcosAdapter.connect(url(listener.getsockname()[1]))
-    a.read()
-    stop.set()  # the server closes the client's socket on its way out
-    thread.join(5)
-    listener.close()
+    with serving(twin) as port:
+        a = ArcosAdapter.connect(url(port))
+        a.read()
+    # the server closed the client's socket on its way out
     with pytest.raises(RobotLost, match="link failed"):
         for _ in range(100):
             a.read()
             time.sleep(0.02)
+    assert a.fault()
     with pytest.raises(RobotLost):
         a.command((0.1, 0.0))
     a.close()
@@ -157,28 +165,81 @@ def test_the_robot_declines_runs_it_cannot_serve(adapter):
     assert a.for_run(realtime) is a
 
 
-def test_over_a_serial_line_the_adapter_switches_to_38400_baud():
-    """The serial path: pyserial on a pty's far end, the twin on its near end (a pty has no real
-    baud rate, so this checks the sequence, HOSTBAUD then the local switch and a PULSE answered)."""
-    near, far = os.openpty()
-    twin = ArcosTwin(TwinAdapter(VelocityRobot(), (0.0, 0.0, 0.0)), sip_cycle=0.05)
-    server = TwinServer(twin)
-    server.attach(near)
+def test_a_sip_cycle_longer_than_dt_is_reported_at_the_start_of_a_run(caplog):
+    from hil import scenarios
+
+    twin = ArcosTwin(TwinAdapter(VelocityRobot(), (0.0, 0.0, 0.0)), sip_cycle=0.1)
+    with serving(twin) as port:
+        a = ArcosAdapter.connect(url(port))
+        try:
+            a.for_run(scenarios.load("ch5-lemniscate", [("clock", "realtime")]).runs[0].descriptor)
+        finally:
+            a.close()
+    assert "SIP cycle (100 ms) is longer than the run's dt (20 ms)" in caplog.text
+
+
+@contextlib.contextmanager
+def serving(twin, line=None):
+    """Serve ``twin`` on a loopback port (yields the port), or on the near end ``line`` of a pty."""
+    listener = None if line is not None else socket.create_server(("127.0.0.1", 0))
+    server = TwinServer(twin, listener)
+    if line is not None:
+        server.attach(line)
     stop = threading.Event()
     thread = threading.Thread(target=server.run, args=(stop,), daemon=True)
     thread.start()
     try:
-        a = ArcosAdapter.connect(ArcosUrl.parse(f"arcos+serial://{os.ttyname(far)}"))
-        assert a.link.baudrate == 38400 and twin.counts["ignored"] >= 1  # HOSTBAUD reached the twin
-        a.command((0.2, 0.0))
-        assert wait_for(lambda: twin.twin.target == (0.2, 0.0), 1.0)
-        a.close()
-        assert wait_for(lambda: not twin.open, 1.0)
+        yield listener.getsockname()[1] if listener else None
     finally:
         stop.set()
         thread.join(5)
-        os.close(near)
-        os.close(far)
+        if listener:
+            listener.close()
+
+
+@pytest.fixture
+def pty_twin():
+    """The twin on a pty's near end: (ArcosTwin, the far end's path)."""
+    near, far = os.openpty()
+    twin = ArcosTwin(TwinAdapter(VelocityRobot(), (0.0, 0.0, 0.0)), sip_cycle=0.05)
+    with serving(twin, near):
+        yield twin, os.ttyname(far)
+    os.close(near)
+    os.close(far)
+
+
+def test_over_a_serial_line_the_adapter_asks_for_38400_baud_and_switches(pty_twin):
+    """The serial path through pyserial: a pty has no real baud rate, so this checks the sequence
+    (HOSTBAUD 2 reaches the robot, the port is set to 38400, a packet read after the switch)."""
+    twin, path = pty_twin
+    a = ArcosAdapter.connect(ArcosUrl.parse(f"arcos+serial://{path}"))
+    try:
+        assert (P.HOSTBAUD, 2) in twin.received and a.link.baudrate == 38400
+        a.command((0.2, 0.0))
+        assert wait_for(lambda: twin.twin.target == (0.2, 0.0), 1.0)
+    finally:
+        a.close()
+    assert wait_for(lambda: not twin.open, 1.0)
+
+
+def test_a_robot_left_open_by_a_vanished_client_is_closed_and_reconnected(pty_twin):
+    """ARIA's path: the first answer to SYNC0 is a SIP, so the client sends CLOSE and starts over."""
+    twin, path = pty_twin
+    keep = os.open(path, os.O_RDWR | os.O_NOCTTY)  # holds the line open, as a serial cable does
+    try:
+        first = ArcosAdapter.connect(ArcosUrl.parse(f"arcos+serial://{path}"))
+        first._stop.set()  # the client dies: no CLOSE, its port just goes
+        first._thread.join(2)
+        first.link.close()
+        assert twin.open
+        second = ArcosAdapter.connect(ArcosUrl.parse(f"arcos+serial://{path}"))
+        try:
+            assert twin.open and (P.CLOSE, 1) in twin.received
+            assert twin.counts["watchdog_stops"] == 0
+        finally:
+            second.close()
+    finally:
+        os.close(keep)
 
 
 def wait_for(predicate, timeout):

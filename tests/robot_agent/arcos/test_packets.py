@@ -77,7 +77,7 @@ def test_int_commands_round_trip_over_the_whole_range():
     assert got == values and not rx.counts
 
 
-@pytest.mark.parametrize("bad", [32768, -32768, 1.5, "x" * 200])
+@pytest.mark.parametrize("bad", [32768, -32768, 1.5, "x" * 194])
 def test_arguments_out_of_range_are_refused(bad):
     with pytest.raises(P.PacketError):
         P.command(P.VEL, bad)
@@ -139,7 +139,7 @@ class TestReceiver:
         rx = Receiver()
         got = rx.feed(bytes(bad) + self.good[1], 0.0)
         assert [P.command_argument(p) for p in got] == [-5]
-        assert rx.counts["bad_checksum"] == 1
+        assert rx.counts == {"bad_checksum": 1, "garbage_bytes": 7}  # the rest of the bad packet
 
     def test_a_packet_cut_short_by_the_next_is_dropped_as_truncated(self):
         rx = Receiver()
@@ -156,15 +156,23 @@ class TestReceiver:
         assert not rx.buf and rx.counts["truncated"] == 1
         assert [P.command_argument(p) for p in rx.feed(self.good[1], 0.3)] == [-5]
 
-    def test_a_late_rest_does_not_complete_a_stale_packet(self):
+    def test_a_rest_that_comes_after_the_packet_expired_is_garbage(self):
+        rx = Receiver()
+        rx.feed(self.good[0][:6], 0.0)
+        rx.expire(0.5)
+        got = rx.feed(self.good[0][6:] + self.good[1], 0.5)
+        assert [P.command_argument(p) for p in got] == [-5]
+        assert rx.counts == {"truncated": 1, "garbage_bytes": 3}
+
+    def test_bytes_read_late_are_not_taken_for_a_truncation(self):
+        """Only expire() (called when the link is idle) drops a partial packet, not a late read."""
         rx = Receiver()
         rx.feed(self.good[0][:6], 0.0)
         got = rx.feed(self.good[0][6:] + self.good[1], 0.5)
-        assert [P.command_argument(p) for p in got] == [-5]
-        assert rx.counts["truncated"] == 1
+        assert [P.command_argument(p) for p in got] == [100, -5] and not rx.counts
 
     def test_an_impossible_byte_count_resynchronises(self):
         rx = Receiver()
         got = rx.feed(b"\xfa\xfb\x01" + self.good[0], 0.0)
         assert [P.command_argument(p) for p in got] == [100]
-        assert rx.counts["bad_checksum"] == 1
+        assert rx.counts == {"bad_length": 1, "garbage_bytes": 1}

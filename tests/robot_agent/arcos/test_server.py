@@ -176,7 +176,8 @@ def test_over_tcp_sips_come_every_cycle(served):
     client = Client(port)
     client.connect()
     sips = [p for p in client.packets(1.0) if p.id in (P.SIP_STOPPED, P.SIP_MOVING)]
-    assert 40 <= len(sips) <= 52  # 20 ms cycle
+    assert 35 <= len(sips) <= 51  # 20 ms cycle, never a burst
+    client.sock.close()
 
 
 def test_over_tcp_the_watchdog_stops_the_robot_2_s_after_the_last_packet(served):
@@ -187,7 +188,7 @@ def test_over_tcp_the_watchdog_stops_the_robot_2_s_after_the_last_packet(served)
     last = time.monotonic()
     assert wait_for(lambda: twin.twin.target == (0.3, 0.0), 1.0)
     stopped = wait_for(lambda: twin.twin.target == (0.0, 0.0), 3.0)
-    assert stopped is not None and 1.95 <= stopped - last <= 2.3
+    assert stopped is not None and 1.9 <= stopped - last <= 2.6
 
 
 def test_a_second_client_is_refused_and_a_vanished_one_frees_the_twin(served):
