@@ -1,7 +1,7 @@
 """Drive an ARCOS robot (a PatrolBot, MobileSim, AMRISim or ``hil twin``) as ARIA does, in Python.
 
 The link is a serial port (pyserial, 9600 baud 8N1, then ARIA's switch to 38400 when the
-robot's CONFIG allows it) or TCP (pyserial's ``socket://``). ``ArcosAdapter.connect`` runs
+robot's CONFIG allows it) or TCP (``TcpLink``). ``ArcosAdapter.connect`` runs
 ARIA's handshake (SYNC0/1/2 with its retries, OPEN, CONFIG, ENABLE); then a background thread
 decodes the SIPs and keeps the robot's watchdog fed by re-sending the held VEL/RVEL at least
 every REFRESH seconds, but only while the robot agent keeps sampling (or the held command is
@@ -12,8 +12,12 @@ Reference: arcos-protocol.md sections 2, 4 and 9.
 from __future__ import annotations
 
 import logging
+import fcntl
 import math
 import select
+import socket
+import struct
+import termios
 import threading
 import time
 from collections import Counter
@@ -85,14 +89,50 @@ class ArcosUrl:
             return f"arcos+tcp://{self.host}:{self.port}"
         return f"arcos+serial://{self.device}?baud={self.baud}"
 
-    def open(self) -> serial.SerialBase:
-        """The open link (raw 8N1 for a serial port)."""
+    def open(self) -> "serial.SerialBase | TcpLink":
+        """The open link: a serial port (raw 8N1, non-blocking reads) or a TCP connection."""
         try:
             if self.scheme == "tcp":
-                return serial.serial_for_url(f"socket://{self.host}:{self.port}", timeout=0)
+                return TcpLink(self.host, self.port)
             return serial.Serial(self.device, self.baud, timeout=0)
         except (serial.SerialException, OSError, ValueError) as exc:
             raise ArcosError(f"cannot open {self}: {exc}") from None
+
+
+class TcpLink:
+    """A TCP connection to a robot, with the part of pyserial's port interface the adapter uses.
+
+    (pyserial's ``socket://`` port reports at most one byte waiting, and a read that meets the
+    end of the stream discards the bytes it had already received, such as a refusal.)
+    """
+
+    def __init__(self, host: str, port: int):
+        self.sock = socket.create_connection((host, port), timeout=5.0)
+        self.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+
+    def fileno(self) -> int:
+        return self.sock.fileno()
+
+    @property
+    def in_waiting(self) -> int:
+        """Bytes received and not yet read."""
+        return struct.unpack("i", fcntl.ioctl(self.sock, termios.FIONREAD, b"\0\0\0\0"))[0]
+
+    def read(self, size: int) -> bytes:
+        """Up to ``size`` bytes that are waiting (call it when select says the link is readable)."""
+        data = self.sock.recv(size)
+        if not data:
+            raise ConnectionError("the robot closed the connection")
+        return data
+
+    def write(self, data: bytes) -> None:
+        self.sock.sendall(data)
+
+    def flush(self) -> None:
+        """Nothing to do: sendall has handed every byte to the kernel."""
+
+    def close(self) -> None:
+        self.sock.close()
 
 
 class Odometry:
@@ -132,7 +172,7 @@ class ArcosAdapter(RobotAdapter):
 
     realtime = True
 
-    def __init__(self, link: serial.SerialBase, url: ArcosUrl):
+    def __init__(self, link: "serial.SerialBase | TcpLink", url: ArcosUrl):
         self.link, self.url = link, url
         self.rx = Receiver()
         self.counts: Counter = Counter()
@@ -314,7 +354,7 @@ class ArcosAdapter(RobotAdapter):
         if not ready:
             self.rx.expire(now)
             return []
-        return self.rx.feed(self.link.read(4096), now)
+        return self.rx.feed(self.link.read(max(1, self.link.in_waiting)), now)
 
     def _receive(self, timeout: float) -> Packet | None:
         """The next packet within ``timeout`` [s] (before the background thread runs)."""
