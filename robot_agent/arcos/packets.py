@@ -117,10 +117,8 @@ class Receiver:
     def expire(self, now: float) -> None:
         """Drop a partial packet whose next byte is overdue. Call it when the link has nothing
         waiting: bytes that were merely read late must not count as late."""
-        if self.buf and now - self._last_byte > STALE_PARTIAL:
-            self._drop_partial()
-
-    def _drop_partial(self) -> None:
+        if not self.buf or now - self._last_byte <= STALE_PARTIAL:
+            return
         start = self.buf.find(SYNC)
         if start:
             self.counts["garbage_bytes"] += len(self.buf) if start < 0 else start

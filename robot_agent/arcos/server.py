@@ -246,14 +246,12 @@ class TwinServer:
         self._close = None  # closes the client's link, or None for a line that stays attached
         self._rx = Receiver()
         self._heard = 0.0
-        self.sessions = 0
         self.refused = 0
 
     def attach(self, fd: int, close=None) -> None:
         """Serve the client on ``fd`` until it leaves; ``close`` then ends the link (None: a line
         such as a serial port, which stays attached unless it fails)."""
         self.client, self._close, self._rx, self._heard = fd, close, Receiver(), time.monotonic()
-        self.sessions += 1
 
     def run(self, stop: threading.Event) -> None:
         """Serve until ``stop`` is set; the robot is stopped when it returns."""
