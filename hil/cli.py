@@ -249,9 +249,12 @@ def _make_directory(path: str) -> None:
 
 
 def cmd_scenarios(args) -> int:
+    from hil.strict_feedback import benchmark
+
     rows = []
     for name in scenarios.available():
-        sc = scenarios.load(name)
+        origin, data = scenarios.read(name)
+        sc = benchmark.load(origin, data) if benchmark.is_benchmark(data) else scenarios.load(name)
         rows.append({"name": name, "title": sc.title, "source": sc.source, "runs": len(sc.runs)})
     if args.json:
         print(json.dumps(rows, indent=2))
@@ -287,7 +290,11 @@ def _print_figures(args, scenario, figures: list[dict]) -> None:
 
 def cmd_sim(args) -> int:
     from hil import sim
+    from hil.strict_feedback import benchmark
 
+    origin, data = scenarios.read(args.scenario)
+    if benchmark.is_benchmark(data):
+        return _sim_benchmark(args, origin, data)
     scenario = _scenario(args, args.scenario)
     if args.plots:
         _make_directory(args.plots)
@@ -297,6 +304,36 @@ def cmd_sim(args) -> int:
         from hil import plots
 
         for path in plots.write(results, args.plots, scenario.name):
+            print(f"wrote {path}", file=sys.stderr)
+    return 0
+
+
+# the options of hil sim that a strict-feedback benchmark has no use for: it has no robot channels, netem or seed
+NOT_FOR_BENCHMARKS = ("mode", "delay_sc", "delay_ca", "netem_sc", "netem_ca", "seed")
+
+
+def _sim_benchmark(args, origin: str, data: dict) -> int:
+    """hil sim on a chapter-2 or -3 benchmark: its runs in-process, Table 2.1's layout."""
+    from hil.strict_feedback import benchmark
+    from hil.strict_feedback import report as bench_report
+
+    for option in NOT_FOR_BENCHMARKS:
+        if getattr(args, option) is not None:
+            raise ConfigError(f"--{option.replace('_', '-')} does not apply to {origin!r}, a strict-feedback benchmark"
+                              f" (its delays are the runs' tau; use --set tau=S)")
+    bench = benchmark.load(origin, data, args.set, args.zeta)
+    if args.plots:
+        _make_directory(args.plots)
+    results = [benchmark.simulate_run(run) for run in bench.runs]
+    figures = [r.figures for r in results]
+    if args.json:
+        print(json.dumps(_finite({"runs": [{**f, "thesis": t} for f, t in zip(figures, bench.thesis)]}), indent=2))
+    else:
+        print(bench_report.table(bench, figures))
+    if args.plots:
+        from hil.strict_feedback import plots as bench_plots
+
+        for path in bench_plots.write(results, args.plots, bench.name):
             print(f"wrote {path}", file=sys.stderr)
     return 0
 

@@ -19,6 +19,7 @@ from hil.descriptor import ConfigError, RunDescriptor, _suggest
 from hil.metrics import THESIS_FIGURES
 
 HEADER_KEYS = {"name", "title", "source", "table", "defaults", "runs"}
+BENCHMARK = "strict-feedback"  # the kind of the chapter-2 and -3 benchmarks (hil.strict_feedback.benchmark)
 NESTED = ("plant", "reference", "gains")
 
 
@@ -75,6 +76,9 @@ def load(name_or_path: str, overrides: Iterable[tuple[str, Any]] = (), mode: str
     or a zeta changed.
     """
     origin, data = read(name_or_path)
+    if data.get("kind") == BENCHMARK:
+        raise ConfigError(f"scenario {origin!r} is a strict-feedback benchmark (chapters 2 and 3): it runs in-process,"
+                          f" with hil sim")
     for key in data:
         if key not in HEADER_KEYS:
             raise ConfigError(f"{origin}: unknown scenario key {key!r}{_suggest(key, HEADER_KEYS)}")

@@ -28,7 +28,7 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
-from hil.strict_feedback.loop import delay_steps
+from hil.strict_feedback.loop import Decision, delay_steps
 
 Vec = tuple[float, ...]
 
@@ -69,6 +69,7 @@ class BacksteppingETAC:
     dt : the sampling period [s] (the estimates and eta1 advance by forward Euler over it); tau is
         a whole number of them
     compensate : use the auxiliary system (False: eta = 0, section 2.2's controller)
+    time_triggered : send the command at every sample (the time-triggered baseline), whatever J
     trace : when a list is given, a Step is appended to it at every sample
     """
 
@@ -83,6 +84,7 @@ class BacksteppingETAC:
     tau: float = 0.0
     dt: float = 0.001
     compensate: bool = True
+    time_triggered: bool = False
     trace: list | None = None
 
     def __post_init__(self) -> None:
@@ -92,6 +94,7 @@ class BacksteppingETAC:
         self._n = delay_steps(self.tau, self.dt) if self.compensate else 0  # the delay in samples
         self._window: deque = deque([0.0] * self._n)  # u^ET of the last n samples: [t - tau, t)
         self._eta2 = 0.0  # dt * sum of the window
+        self.j_positive_steps = 0  # samples at which J without its error term was already > 0 (ERRATA)
 
     def law(self, x: Sequence[float]) -> tuple[float, float, float, Vec]:
         """(z1, z2, u, Theta-hat-dot) at state x with the current estimates and compensator."""
@@ -109,17 +112,19 @@ class BacksteppingETAC:
         """J of (2.29) / (2.59)."""
         return e * e - 2.0 * self.zeta * (self.c1 * z1 * z1 + self.c2 * z2 * z2) + z2 * z2
 
-    def step(self, k: int, t: float, x: Vec) -> tuple[Vec, bool]:
+    def step(self, k: int, t: float, x: Vec) -> Decision:
         z1, z2, u, theta_dot = self.law(x)
         e = u - (self.u_et if self.u_et is not None else 0.0)
         J = self.trigger(e, z1, z2)
-        event = self.u_et is None or J > 0.0
+        if J - e * e > 0.0:
+            self.j_positive_steps += 1
+        event = self.u_et is None or J > 0.0 or self.time_triggered
         if event:
             self.u_et = u
         if self.trace is not None:
             self.trace.append(Step(z1, z2, u, self.u_et, e, J, self.eta1, self._eta2, self.theta_hat, theta_dot))
         self.advance(theta_dot)
-        return (self.u_et,), event
+        return Decision((self.u_et,), event, event)
 
     def advance(self, theta_dot: Vec) -> None:
         """Let dt pass: the estimates, eta1 (2.35) and the window of eta2 (2.36)."""

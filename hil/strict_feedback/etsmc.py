@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from hil.strict_feedback.loop import Decision
 from hil.strict_feedback.plants import SingleLinkManipulator
 
 Vec = tuple[float, ...]
@@ -56,8 +57,8 @@ class SlidingModeScheme:
         e = math.hypot(self._held[0] - x[0], self._held[1] - x[1])
         return self.L * math.hypot(self.c1, 1.0) * e >= self.sigma * self.alpha
 
-    def step(self, k: int, t: float, x: Vec) -> tuple[Vec, bool]:
+    def step(self, k: int, t: float, x: Vec) -> Decision:
         event = self.fires(x)
         if event:
             self._held, self._u = x, self.law(x)
-        return self._u, event
+        return Decision(self._u, event, event)

@@ -1,10 +1,11 @@
 """The sampled, event-triggered loop of chapters 2 and 3, in-process, with an input delay.
 
-Every ``dt`` the scheme sees the plant's state and returns the command to hold from then on and
-whether that step was an event (a transmission over the network: a command sent in the
-controller-to-actuator schemes, a state sent in the sensor-side ones). Only an event's command
-goes out; the plant receives it ``tau`` seconds later (a whole number of samples; zero input
-before the first arrives) and is integrated with RK4 between samples. A state that is not finite, or whose first coordinate
+Every ``dt`` the scheme sees the plant's state and returns a ``Decision``: the command the
+controller holds, whether that step was an event (the trigger's transmission: a command sent in
+the controller-to-actuator schemes, a state sent in the sensor-side ones), and whether the
+command goes to the actuator at that step. The plant receives a sent command ``tau`` seconds
+later (a whole number of samples; zero input before the first arrives) and is integrated with
+RK4 between samples. A state that is not finite, or whose first coordinate
 leaves ``bound``, ends the run as diverged: a result, not an error.
 """
 
@@ -13,7 +14,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Callable, Protocol, Sequence
+from typing import Callable, NamedTuple, Protocol, Sequence
 
 from hil import metrics
 from hil.models import rk4
@@ -21,11 +22,19 @@ from hil.models import rk4
 Vec = tuple[float, ...]
 
 
+class Decision(NamedTuple):
+    """What a scheme decided at one sample."""
+
+    command: Vec  # the command the controller holds after this sample
+    event: bool  # the trigger fired: a transmission over the event-triggered channel
+    send: bool  # the command goes to the actuator now (it reaches the plant tau later)
+
+
 class Scheme(Protocol):
     """A control scheme with its trigger."""
 
-    def step(self, k: int, t: float, x: Vec) -> tuple[Vec, bool]:
-        """At sample k (t = k dt [s]) with state x: (the command to hold, whether this is an event)."""
+    def step(self, k: int, t: float, x: Vec) -> Decision:
+        """At sample k (t = k dt [s]) with the plant's state x."""
 
 
 @dataclass
@@ -36,7 +45,8 @@ class LoopResult:
     t: list = field(default_factory=list)
     x: list = field(default_factory=list)
     u: list = field(default_factory=list)  # the input applied at the plant over each step
-    events: list = field(default_factory=list)
+    events: list = field(default_factory=list)  # steps at which the trigger fired
+    sent: list = field(default_factory=list)  # steps at which a command went to the actuator
     diverged: bool = False
     final: Vec = ()  # the state at the end: at T, or where the run diverged
 
@@ -49,10 +59,12 @@ def simulate(f: Callable[[float, Vec, Sequence[float]], Vec], scheme: Scheme, x0
              dt: float, tau: float = 0.0, bound: float = 100.0, substeps: int = 1) -> LoopResult:
     """Run ``scheme`` against the plant ``x-dot = f(t, x, u)`` from x0 for T [s], sampled every dt [s],
     with the input delayed by tau [s] (a whole number of samples); the run stops early, ``diverged``,
-    if |x[0]| > bound. A scheme with its own ``dt`` must use this one."""
+    if |x[0]| > bound. A scheme with its own ``dt`` (or ``tau_ca``) must use this one."""
     delay = delay_steps(tau, dt)
     if abs(getattr(scheme, "dt", dt) - dt) > 1e-12:
         raise ValueError(f"the scheme samples every {scheme.dt!r} s, the loop every {dt!r} s")
+    if abs(getattr(scheme, "tau_ca", tau) - tau) > 1e-12:
+        raise ValueError(f"the scheme's commands take tau_ca={scheme.tau_ca!r} s to the plant, the loop's tau={tau!r} s")
     x = tuple(float(v) for v in x0)
     out = LoopResult(dt)
     in_flight: deque = deque()  # (step of arrival, command) not yet at the plant
@@ -62,9 +74,11 @@ def simulate(f: Callable[[float, Vec, Sequence[float]], Vec], scheme: Scheme, x0
             out.diverged = True
             break
         t = k * dt
-        command, event = scheme.step(k, t, x)
+        command, event, send = scheme.step(k, t, x)
         if event:
             out.events.append(k)
+        if send:
+            out.sent.append(k)
             in_flight.append((k + delay, command))
         while in_flight and in_flight[0][0] <= k:
             applied = in_flight.popleft()[1]

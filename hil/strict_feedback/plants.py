@@ -8,9 +8,39 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Callable, Sequence
+
+import numpy as np
 
 Vec = tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class MimoModel:
+    """What a chapter-3 scheme knows of a plant of the class (3.2):
+    X1-dot = X2, X2-dot = Phi(X)^T Theta + G u, with X = (X1, X2), X1, X2, u in R^n.
+
+    Parameters
+    ----------
+    phi : X (2n,) -> Phi(X), a (d, n) array
+    theta : Theta, (d,)
+    G : the input matrix, (n, n)
+    """
+
+    phi: Callable[[np.ndarray], np.ndarray]
+    theta: np.ndarray
+    G: np.ndarray
+
+    @property
+    def n(self) -> int:
+        """Number of inputs (and of outputs X1)."""
+        return self.G.shape[0]
+
+    def f(self, t: float, x: Sequence[float], u: Sequence[float]) -> Vec:
+        """(3.2) as an update function."""
+        x = np.asarray(x, dtype=float)
+        n = self.n
+        return tuple(np.concatenate((x[n:], self.phi(x).T @ self.theta + self.G @ np.asarray(u, dtype=float))))
 
 
 @dataclass(frozen=True)
@@ -78,6 +108,11 @@ class CylindricalArm:
     def phi_diag(x: Sequence[float]) -> Vec:
         """The diagonal of Phi(x) = diag(x3 x4 x6, x3, -x3 x4)."""
         return (x[2] * x[3] * x[5], x[2], -x[2] * x[3])
+
+    def model(self) -> MimoModel:
+        """The arm as (3.2): Phi = diag(x3 x4 x6, x3, -x3 x4), Theta, G (what a scheme with known
+        parameters knows)."""
+        return MimoModel(lambda x: np.diag(self.phi_diag(x)), np.array(self.theta()), np.diag(self.g_diag()))
 
     def f(self, t: float, x: Sequence[float], u: Sequence[float]) -> Vec:
         """(3.64): X1-dot = X2, X2-dot = Phi(x)^T Theta + G u."""

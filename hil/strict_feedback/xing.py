@@ -24,6 +24,7 @@ import math
 from dataclasses import dataclass
 
 from hil.strict_feedback.etac import BacksteppingETAC
+from hil.strict_feedback.loop import Decision
 
 Vec = tuple[float, ...]
 KINDS = ("fixed", "relative", "switching")
@@ -82,7 +83,7 @@ class XingScheme:
         e = abs(w - self.u)
         return e >= self.m if fixed else e >= self.delta * abs(self.u) + self.m1
 
-    def step(self, k: int, t: float, x: Vec) -> tuple[Vec, bool]:
+    def step(self, k: int, t: float, x: Vec) -> Decision:
         _, z2, alpha, theta_dot = self.backstepping.law(x)
         fixed = self._fixed()
         w = self.command(z2, alpha, fixed)
@@ -92,4 +93,4 @@ class XingScheme:
         if self.trace is not None:
             self.trace.append((z2, alpha, self.u))
         self.backstepping.advance(theta_dot)
-        return (self.u,), event
+        return Decision((self.u,), event, event)

@@ -54,6 +54,10 @@ def test_changed_runs_lose_the_thesis_figures():
     (["sim", "ch5-predictor-circle", "--mode", "ca"], "has no run of mode 'ca'"),
     (["sim", "ch4-circle", "--set", "uncertainty=False"], "uncertainty must be true or false, got 'False'"),
     (["sim", "/tmp"], "scenario file '/tmp' is not a file"),
+    (["sim", "ch2-manipulator", "--mode", "ca"], "--mode does not apply to 'ch2-manipulator', a strict-feedback"),
+    (["sim", "ch2-manipulator", "--netem-ca", "loss 5%"], "--netem-ca does not apply"),
+    (["sim", "ch2-manipulator", "--set", "gains.kapa1=2"], "unknown gain 'kapa1' (did you mean 'kappa1'?)"),
+    (["sim", "ch3-cylindrical", "--set", "tau=0.0105"], "tau=0.0105 s must be a whole number"),
 ])
 def test_bad_input_exits_2_names_the_value_and_writes_nothing(tmp_path, capsys, args, message):
     plots = tmp_path / "plots"
@@ -120,4 +124,27 @@ def test_plots_are_written(tmp_path):
 
 def test_scenarios_lists_the_shipped_ones():
     r = _hil("scenarios", "--json")
-    assert {s["name"] for s in json.loads(r.stdout)} >= {"ch4-circle", "ch5-lemniscate", "ch5-predictor-circle"}
+    assert {s["name"] for s in json.loads(r.stdout)} >= {"ch4-circle", "ch5-lemniscate", "ch5-predictor-circle",
+                                                          "ch2-manipulator", "ch3-cylindrical"}
+
+
+@pytest.mark.parametrize("args", [["controller", "--scenario", "ch2-manipulator"], ["demo", "--scenario", "ch3-cylindrical"]])
+def test_a_benchmark_cannot_run_over_zenoh(capsys, args):
+    assert main(args) == 2
+    assert "is a strict-feedback benchmark (chapters 2 and 3): it runs in-process, with hil sim" in capsys.readouterr().err
+
+
+def test_sim_runs_a_benchmark_in_table_2_1_s_layout_and_as_json(tmp_path):
+    table = _hil("sim", "ch2-manipulator")
+    assert table.returncode == 0, table.stderr
+    lines = table.stdout.splitlines()
+    events = next(i for i, line in enumerate(lines) if line.startswith("#Events/transmissions"))
+    assert lines[events].split()[1] == "278" and lines[events + 1].split()[:2] == ["thesis", "273"]
+    runs = json.loads(_hil("sim", "ch2-manipulator", "--set", "T=2", "--json").stdout)["runs"]
+    assert [r["scheme"] for r in runs] == ["etsmc", "xing-fixed", "xing-relative", "xing-switching"] + ["etac"] * 4
+    assert runs[-1]["diverged"] is True and runs[-1]["stabilization_error"] > 100 and runs[0]["thesis"] == {}
+    for name in ("ch2-manipulator", "ch3-cylindrical"):
+        assert main(["sim", name, "--set", "T=1", "--plots", str(tmp_path)]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        f"{name}-{k}.png" for name in ("ch2-manipulator", "ch3-cylindrical") for k in ("controls", "iet", "outputs", "triggers")]
+    assert all(p.stat().st_size > 5000 for p in tmp_path.iterdir())

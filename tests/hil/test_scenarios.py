@@ -4,9 +4,12 @@ import pytest
 
 from hil import scenarios
 from hil.descriptor import ConfigError, RunDescriptor
+from hil.strict_feedback import benchmark
+
+ROBOT_SCENARIOS = [n for n in scenarios.available() if not benchmark.is_benchmark(scenarios.read(n)[1])]
 
 
-@pytest.mark.parametrize("name", scenarios.available())
+@pytest.mark.parametrize("name", ROBOT_SCENARIOS)
 def test_shipped_scenarios_load_and_include_a_time_triggered_baseline(name):
     sc = scenarios.load(name)
     assert any(s.descriptor.mode == "tt" for s in sc.runs)

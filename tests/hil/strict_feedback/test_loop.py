@@ -2,7 +2,7 @@
 
 import pytest
 
-from hil.strict_feedback.loop import delay_steps, simulate
+from hil.strict_feedback.loop import Decision, delay_steps, simulate
 
 
 class _Counting:
@@ -11,7 +11,7 @@ class _Counting:
     dt = 0.01
 
     def step(self, k, t, x):
-        return (float(k),), k % 5 == 0
+        return Decision((float(k),), k % 5 == 0, k % 5 == 0)
 
 
 def _integrator(t, x, u):
@@ -37,3 +37,16 @@ def test_delays_are_whole_samples_and_the_scheme_samples_at_the_loop_s_rate():
         delay_steps(0.0105, 0.001)
     with pytest.raises(ValueError, match="samples every 0.01 s, the loop every 0.02 s"):
         simulate(_integrator, _Counting(), (0.0,), T=0.1, dt=0.02)
+
+
+class _SendsEveryOther:
+    """An event at step 0 only; a command k sent at every odd step."""
+
+    def step(self, k, t, x):
+        return Decision((float(k),), k == 0, k % 2 == 1)
+
+
+def test_events_and_sends_are_recorded_apart_and_only_sent_commands_reach_the_plant():
+    r = simulate(_integrator, _SendsEveryOther(), (0.0,), T=0.06, dt=0.01, tau=0.01)
+    assert r.events == [0] and r.sent == [1, 3, 5]
+    assert [u[0] for u in r.u] == [0.0, 0.0, 1.0, 1.0, 3.0, 3.0]

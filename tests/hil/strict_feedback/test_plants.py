@@ -23,3 +23,10 @@ def test_the_cylindrical_arm_is_3_64_and_its_phi_theta_g_form():
     assert arm.f(0.0, x, u) == pytest.approx(printed)
     phi, theta, gd = arm.phi_diag(x), arm.theta(), arm.g_diag()
     assert arm.f(0.0, x, u)[3:] == pytest.approx(tuple(p * t + gi * ui for p, t, gi, ui in zip(phi, theta, gd, u)))
+
+
+def test_the_arm_s_model_is_the_arm():
+    arm = CylindricalArm()
+    x, u = (0.3, -0.4, 1.2, 0.5, -0.6, 0.7), (1.0, -2.0, 3.0)
+    model = arm.model()
+    assert model.n == 3 and model.f(0.0, x, u) == pytest.approx(arm.f(0.0, x, u), abs=1e-15)
