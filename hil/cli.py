@@ -144,6 +144,33 @@ def _run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help='print {"runs": [...]} instead of the table')
 
 
+def _agents(text: str) -> list[str]:
+    ids = [a.strip() for a in text.split(",")]
+    if not all(a == "leader" or (a[:1] == "f" and a[1:].isdigit() and int(a[1:]) >= 1) for a in ids):
+        raise argparse.ArgumentTypeError(f"{text!r}: agents are leader, f1, f2, ... (comma-separated)")
+    if len(set(ids)) != len(ids):
+        raise argparse.ArgumentTypeError(f"{text!r} names an agent twice")
+    return ids
+
+
+def _port(text: str) -> int:
+    if not text.isdigit() or not 1 <= int(text) <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number (1-65535)")
+    return int(text)
+
+
+def _fleet_options(p: argparse.ArgumentParser) -> None:
+    """The options that choose and change a fleet scenario's runs (as hil sim's)."""
+    p.add_argument("--fleet", type=_robot_id, default="fleet", help="the fleet's id, the prefix of its agents' keys")
+    p.add_argument("--mode", choices=("tt", "ca"), help="keep the runs of this mode and the tt baseline")
+    p.add_argument("--zeta", type=_zetas, help="trigger parameter(s), comma-separated, each in (0, 1)")
+    p.add_argument("--set", type=_assignment, action="append", default=[], metavar="KEY=VALUE",
+                   help="change a run key in every run (TOML value), e.g. --set netem='\"loss 10%%\"'")
+    p.add_argument("--seed", type=int, help="seed of every link's random streams")
+    p.add_argument("--timeout", type=_positive_seconds, default=10.0, metavar="S",
+                   help="give up when an agent is silent this long (default 10)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hil", description="Networked event-triggered control of mobile robots.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -218,6 +245,24 @@ def build_parser() -> argparse.ArgumentParser:
     estop.add_argument("--release", action="store_true", help="release the e-stop: the robot agent serves runs again")
     zenoh_session.add_arguments(estop, connect=[f"tcp/127.0.0.1:{zenoh_session.DEFAULT_PORT}"])
 
+    fleet = sub.add_parser("fleet", help="a chapter-6 fleet over Zenoh: host its agents, or launch it on localhost")
+    fsub = fleet.add_subparsers(dest="fleet_command", required=True)
+    frun = fsub.add_parser("run", help="run a fleet scenario over Zenoh on localhost, one process per agent "
+                                       "or --processes K, and print its figures")
+    frun.add_argument("scenario", help="a shipped fleet scenario's name or a TOML file")
+    frun.add_argument("--processes", type=_count, metavar="K",
+                      help="host the agents in K processes (default: one process per agent)")
+    frun.add_argument("--port", type=_port, default=7460, metavar="PORT",
+                      help="the launcher's router listens on tcp/127.0.0.1:PORT (default 7460)")
+    _fleet_options(frun)
+    frun.add_argument("--json", action="store_true", help='print {"runs": [...]} instead of the table')
+    fhost = fsub.add_parser("host", help="run some agents of a fleet scenario (every run) over Zenoh")
+    fhost.add_argument("scenario", help="a shipped fleet scenario's name or a TOML file")
+    fhost.add_argument("--agents", type=_agents, required=True, metavar="IDS",
+                       help="comma-separated agent ids: leader, f1, f2, ...")
+    _fleet_options(fhost)
+    zenoh_session.add_arguments(fhost, connect=[f"tcp/127.0.0.1:{zenoh_session.DEFAULT_PORT}"])
+
     router = sub.add_parser("router", help="a Zenoh router for agents that cannot reach each other directly")
     zenoh_session.add_arguments(router, listen=[f"tcp/0.0.0.0:{zenoh_session.DEFAULT_PORT}"], modes=())
 
@@ -254,7 +299,14 @@ def cmd_scenarios(args) -> int:
     rows = []
     for name in scenarios.available():
         origin, data = scenarios.read(name)
-        sc = benchmark.load(origin, data) if benchmark.is_benchmark(data) else scenarios.load(name)
+        if benchmark.is_benchmark(data):
+            sc = benchmark.load(origin, data)
+        elif data.get("kind") == scenarios.FLEET:
+            from hil.consensus import scenario as fleet_scenario
+
+            sc = fleet_scenario.load(origin, data)
+        else:
+            sc = scenarios.load(name)
         rows.append({"name": name, "title": sc.title, "source": sc.source, "runs": len(sc.runs)})
     if args.json:
         print(json.dumps(rows, indent=2))
@@ -295,6 +347,8 @@ def cmd_sim(args) -> int:
     origin, data = scenarios.read(args.scenario)
     if benchmark.is_benchmark(data):
         return _sim_benchmark(args, origin, data)
+    if data.get("kind") == scenarios.FLEET:
+        return _sim_fleet(args, origin, data)
     scenario = _scenario(args, args.scenario)
     if args.plots:
         _make_directory(args.plots)
@@ -325,16 +379,86 @@ def _sim_benchmark(args, origin: str, data: dict) -> int:
     if args.plots:
         _make_directory(args.plots)
     results = [benchmark.simulate_run(run) for run in bench.runs]
+    return _emit(args, bench, results, bench_report.table, "hil.strict_feedback.plots")
+
+
+def _emit(args, scenario, results: list, table, plots: str) -> int:
+    """Print a benchmark's or a fleet's runs (JSON, or ``table(scenario, figures)``) and write
+    the figures of module ``plots`` when --plots asks."""
     figures = [r.figures for r in results]
     if args.json:
-        print(json.dumps(_finite({"runs": [{**f, "thesis": t} for f, t in zip(figures, bench.thesis)]}), indent=2))
+        print(json.dumps(_finite({"runs": [{**f, "thesis": t} for f, t in zip(figures, scenario.thesis)]}), indent=2))
     else:
-        print(bench_report.table(bench, figures))
+        print(table(scenario, figures))
     if args.plots:
-        from hil.strict_feedback import plots as bench_plots
+        import importlib
 
-        for path in bench_plots.write(results, args.plots, bench.name):
+        for path in importlib.import_module(plots).write(results, args.plots, scenario.name):
             print(f"wrote {path}", file=sys.stderr)
+    return 0
+
+
+def _fleet(args, origin: str, data: dict):
+    """A fleet scenario with the command line's changes: --set, --zeta, --seed, --mode."""
+    from hil.consensus import scenario as fleet_scenario
+
+    for option in ("delay_sc", "delay_ca", "netem_sc", "netem_ca"):
+        if getattr(args, option, None) is not None:
+            raise ConfigError(f"--{option.replace('_', '-')} does not apply to {origin!r}, a fleet: its links are set"
+                              f" with --set netem=SPEC (every link) and its input delay with --set tau=S")
+    fleet = fleet_scenario.load(origin, data, args.set, args.zeta, seed=args.seed)
+    if args.mode:
+        if args.mode == "sc" or not any(r.mode == args.mode for r in fleet.runs):
+            raise ConfigError(f"scenario {fleet.name!r} has no run of mode {args.mode!r}")
+        keep = [i for i, r in enumerate(fleet.runs) if r.mode in (args.mode, "tt")]
+        fleet.runs, fleet.thesis = [fleet.runs[i] for i in keep], [fleet.thesis[i] for i in keep]
+    return fleet
+
+
+def _sim_fleet(args, origin: str, data: dict) -> int:
+    """hil sim on a chapter-6 fleet: its runs in-process, Tables 6.1 / 6.2's layout."""
+    from hil.consensus import fleet as fleet_sim
+    from hil.consensus import report as fleet_report
+
+    fleet = _fleet(args, origin, data)
+    if args.plots:
+        _make_directory(args.plots)
+    results = [fleet_sim.simulate(run) for run in fleet.runs]
+    return _emit(args, fleet, results, fleet_report.table, "hil.consensus.plots")
+
+
+def cmd_fleet(args) -> int:
+    import zenoh
+
+    from hil.consensus import process
+
+    origin, data = scenarios.read(args.scenario)
+    if data.get("kind") != scenarios.FLEET:
+        raise ConfigError(f"scenario {origin!r} is not a fleet (kind = \"consensus\")")
+    fleet = _fleet(args, origin, data)
+    if args.fleet_command == "host":
+        unknown = [a for a in args.agents if a not in process.agent_ids(fleet.runs[0])]
+        if unknown:
+            raise ConfigError(f"--agents: {', '.join(unknown)} not in the fleet of {fleet.name!r}")
+        return process.host(zenoh_session.config(args), args.fleet, fleet.runs, args.agents, args.timeout)
+    host_args = [args.scenario, *(x for a in args.set for x in ("--set", a.text))]
+    for option in ("mode", "seed"):
+        if getattr(args, option) is not None:
+            host_args += [f"--{option}", str(getattr(args, option))]
+    if args.zeta:
+        host_args += ["--zeta", ",".join(repr(z) for z in args.zeta)]
+    try:
+        figures = process.launch(zenoh.Config(), f"tcp/127.0.0.1:{args.port}", args.fleet, fleet.runs, host_args,
+                                 args.processes, args.timeout)
+    except (process.FleetFailed, zenoh_session.SessionUnavailable) as exc:
+        print(f"hil fleet run: {exc}", file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps(_finite({"runs": [{**f, "thesis": t} for f, t in zip(figures, fleet.thesis)]}), indent=2))
+    else:
+        from hil.consensus import report as fleet_report
+
+        print(fleet_report.table(fleet, figures))
     return 0
 
 
@@ -480,13 +604,13 @@ def _exit_on_sigterm() -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.command in ("robot", "controller", "demo", "twin", "router"):
+    if args.command in ("robot", "controller", "demo", "twin", "router", "fleet"):
         _exit_on_sigterm()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s", stream=sys.stderr)
     try:
         commands = {"scenarios": cmd_scenarios, "sim": cmd_sim, "robot": cmd_robot, "twin": cmd_twin,
                     "controller": cmd_controller, "demo": cmd_demo, "channel": cmd_channel, "status": cmd_status,
-                    "estop": cmd_estop, "router": cmd_router}
+                    "estop": cmd_estop, "router": cmd_router, "fleet": cmd_fleet}
         return commands[args.command](args)
     except KeyboardInterrupt:
         print(f"hil {args.command}: interrupted", file=sys.stderr)

@@ -88,12 +88,26 @@ class HeartbeatMsg:
     version: int = SCHEMA_VERSION
 
 
-WIRE_TYPES = {StateMsg: "state", CommandMsg: "cmd", TickMsg: "tick", HeartbeatMsg: "heartbeat"}
+@dataclass(frozen=True, slots=True)
+class AgentStateMsg:
+    """A fleet agent's state at step ``seq``, sent to the followers that listen to it (chapter 6):
+    q = (x [m], y [m], theta [rad]), its rate dq [m/s, m/s, rad/s] and acceleration ddq
+    [m/s^2, m/s^2, rad/s^2] (hil.consensus.law.AgentState)."""
+
+    seq: int
+    q: Vec
+    dq: Vec
+    ddq: Vec
+    version: int = SCHEMA_VERSION
+
+
+WIRE_TYPES = {StateMsg: "state", CommandMsg: "cmd", TickMsg: "tick", HeartbeatMsg: "heartbeat",
+              AgentStateMsg: "agent-state"}
 CONTENT_REASONS = frozenset({"missing or extra field", "sequence number", "misshapen field", "non-finite number"})
 
 
 def encode(msg, run: int) -> bytes:
-    """The msgpack wire form of a StateMsg, CommandMsg, TickMsg or HeartbeatMsg of run ``run``."""
+    """The msgpack wire form of a message (a type of WIRE_TYPES) of run ``run``."""
     body = {f.name: getattr(msg, f.name) for f in fields(msg) if f.name != "version"}
     return msgpack.packb({"v": msg.version, "type": WIRE_TYPES[type(msg)], "run": run, **body})
 
@@ -148,6 +162,11 @@ def problem(msg, kind: type) -> str | None:
         return None if _whole(msg.sent, 0) else "misshapen field"
     if kind is HeartbeatMsg:
         return None
+    if kind is AgentStateMsg:
+        vectors = [(msg.q, 3), (msg.dq, 3), (msg.ddq, 3)]
+        if not all(_numbers(v, n) for v, n in vectors):
+            return "misshapen field"
+        return None if all(math.isfinite(x) for v, _ in vectors for x in v) else "non-finite number"
     if not _whole(msg.cfg, 1):
         return "misshapen field"
     if kind is StateMsg:

@@ -154,8 +154,12 @@ class AdaptiveBackstepping:
         eta1: Vec = ZERO3,
         eta2: Vec = ZERO2,
         eta_dot1: Vec = ZERO3,
+        coupling: float = 1.0,
     ) -> LawOutput:
-        """Evaluate u for the state (q, nu) [SI] against the reference sample ``ref``."""
+        """Evaluate u for the state (q, nu) [SI] against the reference sample ``ref``.
+
+        ``coupling`` scales the S^T Z1 term: 1 for tracking; (a-bar_i + b_i)^2 for follower i of a
+        consensus (hil.consensus.law), whose error is (a-bar_i + b_i) times the tracking one."""
         g = self.gains
         err = tracking_errors(q, nu, ref, g.c1, eta1, eta2, g.kappa1)
         z1, z2 = err.z1, err.z2
@@ -164,8 +168,8 @@ class AdaptiveBackstepping:
         th = self.theta_hat
         h0, h1 = self.model.h(self.p_hat)
         c, s = math.cos(q[2]), math.sin(q[2])
-        b0 = g.c2[0] * z2[0] - ad[0] + c * z1[0] + s * z1[1] + sum(x * y for x, y in zip(r0, th)) - h0
-        b1 = g.c2[1] * z2[1] - ad[1] + z1[2] + sum(x * y for x, y in zip(r1, th)) - h1
+        b0 = g.c2[0] * z2[0] - ad[0] + coupling * (c * z1[0] + s * z1[1]) + sum(x * y for x, y in zip(r0, th)) - h0
+        b1 = g.c2[1] * z2[1] - ad[1] + coupling * z1[2] + sum(x * y for x, y in zip(r1, th)) - h1
         g11, g12, g21, g22 = self.g_hat()
         det = g11 * g22 - g12 * g21
         u = (-(g22 * b0 - g12 * b1) / det, -(-g21 * b0 + g11 * b1) / det)

@@ -20,6 +20,7 @@ from hil.metrics import THESIS_FIGURES
 
 HEADER_KEYS = {"name", "title", "source", "table", "defaults", "runs"}
 BENCHMARK = "strict-feedback"  # the kind of the chapter-2 and -3 benchmarks (hil.strict_feedback.benchmark)
+FLEET = "consensus"  # the kind of the chapter-6 fleets (hil.consensus.scenario)
 NESTED = ("plant", "reference", "gains")
 
 
@@ -66,6 +67,18 @@ def read(name_or_path: str) -> tuple[str, dict]:
         raise ConfigError(f"scenario {origin!r} is not valid TOML: {exc}") from None
 
 
+def parts(origin: str, data: dict, header_keys) -> tuple[dict, list, str]:
+    """The ``[defaults]``, the ``[[runs]]`` and the name of parsed scenario data (of any kind);
+    ConfigError on a header key not in ``header_keys`` or a missing part."""
+    for key in data:
+        if key not in header_keys:
+            raise ConfigError(f"{origin}: unknown scenario key {key!r}{_suggest(key, header_keys)}")
+    defaults, raw = data.get("defaults", {}), data.get("runs", [])
+    if not isinstance(defaults, dict) or not isinstance(raw, list) or not raw:
+        raise ConfigError(f"{origin}: a scenario needs a [defaults] table and at least one [[runs]]")
+    return defaults, raw, str(data.get("name", Path(origin).stem))
+
+
 def load(name_or_path: str, overrides: Iterable[tuple[str, Any]] = (), mode: str | None = None,
          zetas: list[float] | None = None) -> Scenario:
     """Load, apply ``overrides`` (dotted key, value) to every run, filter by mode, expand zetas.
@@ -79,14 +92,9 @@ def load(name_or_path: str, overrides: Iterable[tuple[str, Any]] = (), mode: str
     if data.get("kind") == BENCHMARK:
         raise ConfigError(f"scenario {origin!r} is a strict-feedback benchmark (chapters 2 and 3): it runs in-process,"
                           f" with hil sim")
-    for key in data:
-        if key not in HEADER_KEYS:
-            raise ConfigError(f"{origin}: unknown scenario key {key!r}{_suggest(key, HEADER_KEYS)}")
-    defaults = data.get("defaults", {})
-    raw_runs = data.get("runs", [])
-    if not isinstance(defaults, dict) or not isinstance(raw_runs, list) or not raw_runs:
-        raise ConfigError(f"{origin}: a scenario needs a [defaults] table and at least one [[runs]]")
-    name = data.get("name", Path(origin).stem)
+    if data.get("kind") == FLEET:
+        raise ConfigError(f"scenario {origin!r} is a fleet (chapter 6): run it with hil sim, or over Zenoh with hil fleet")
+    defaults, raw_runs, name = parts(origin, data, HEADER_KEYS)
     runs = [_merge(defaults, run, origin, i) for i, run in enumerate(raw_runs)]
     overrides = list(overrides)
     given = {key for key, _ in overrides}

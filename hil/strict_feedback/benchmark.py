@@ -18,6 +18,7 @@ import numpy as np
 
 from hil import metrics
 from hil.descriptor import ConfigError, _suggest
+from hil.scenarios import parts
 from hil.strict_feedback.etac import BacksteppingETAC
 from hil.strict_feedback.etsmc import SlidingModeScheme
 from hil.strict_feedback.loop import LoopResult, delay_steps, simulate
@@ -113,13 +114,7 @@ def load(origin: str, data: dict, overrides: Iterable[tuple[str, Any]] = (), zet
     """Validate parsed scenario data; ``overrides`` (dotted key, value) apply to every run (a
     ``gains.NAME`` key to a gain), ``zetas`` replaces zeta in every run of the proposed scheme
     (``etac``, the only one with a zeta) with each value. The thesis's figures are dropped from runs that either changed."""
-    for key in data:
-        if key not in HEADER_KEYS:
-            raise ConfigError(f"{origin}: unknown scenario key {key!r}{_suggest(key, HEADER_KEYS)}")
-    defaults, raw = data.get("defaults", {}), data.get("runs", [])
-    if not isinstance(defaults, dict) or not isinstance(raw, list) or not raw:
-        raise ConfigError(f"{origin}: a scenario needs a [defaults] table and at least one [[runs]]")
-    name = str(data.get("name", origin))
+    defaults, raw, name = parts(origin, data, HEADER_KEYS)
     overrides = list(overrides)
     runs, thesis = [], []
     for i, run in enumerate(raw):

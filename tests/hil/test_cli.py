@@ -58,6 +58,10 @@ def test_changed_runs_lose_the_thesis_figures():
     (["sim", "ch2-manipulator", "--netem-ca", "loss 5%"], "--netem-ca does not apply"),
     (["sim", "ch2-manipulator", "--set", "gains.kapa1=2"], "unknown gain 'kapa1' (did you mean 'kappa1'?)"),
     (["sim", "ch3-cylindrical", "--set", "tau=0.0105"], "tau=0.0105 s must be a whole number"),
+    (["sim", "ch6-consensus", "--netem-sc", "loss 5%"], "its links are set with --set netem=SPEC (every link)"),
+    (["sim", "ch6-consensus", "--mode", "sc"], "has no run of mode 'sc'"),
+    (["sim", "ch6-formation", "--set", "gains.kappa1=0.4"], "gains.kappa1=0.4 must be > 0.5"),
+    (["sim", "ch6-formation", "--set", "netem=loss banana"], "netem"),
 ])
 def test_bad_input_exits_2_names_the_value_and_writes_nothing(tmp_path, capsys, args, message):
     plots = tmp_path / "plots"
@@ -69,6 +73,9 @@ def test_bad_input_exits_2_names_the_value_and_writes_nothing(tmp_path, capsys, 
 
 
 @pytest.mark.parametrize("args, message", [
+    (["fleet", "host", "ch6-consensus", "--agents", "f1,robot7"], "'f1,robot7': agents are leader, f1, f2"),
+    (["fleet", "run", "ch6-consensus", "--port", "99999"], "'99999' is not a port number"),
+    (["fleet", "run", "ch6-consensus", "--processes", "0"], "'0'"),
     (["robot", "--robot", "roomba"], "'roomba': expected twin, arcos+tcp://HOST[:PORT]"),
     (["robot", "--robot", "arcos+tcp://host:70000"], "the port must be a number in 1-65535"),
     (["robot", "--robot", "arcos+serial:///dev/ttyS0?baud=300"], "baud '300' is not one of"),
@@ -134,6 +141,16 @@ def test_a_benchmark_cannot_run_over_zenoh(capsys, args):
     assert "is a strict-feedback benchmark (chapters 2 and 3): it runs in-process, with hil sim" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("args, message", [
+    (["fleet", "host", "ch6-consensus", "--agents", "f9"], "--agents: f9 not in the fleet of 'ch6-consensus'"),
+    (["fleet", "run", "ch4-circle"], "scenario 'ch4-circle' is not a fleet"),
+    (["controller", "--scenario", "ch6-consensus"], "is a fleet (chapter 6): run it with hil sim, or over Zenoh"),
+])
+def test_a_fleet_command_on_the_wrong_scenario_exits_2(capsys, args, message):
+    assert main(args) == 2
+    assert message in capsys.readouterr().err
+
+
 def test_sim_runs_a_benchmark_in_table_2_1_s_layout_and_as_json(tmp_path):
     table = _hil("sim", "ch2-manipulator")
     assert table.returncode == 0, table.stderr
@@ -148,3 +165,42 @@ def test_sim_runs_a_benchmark_in_table_2_1_s_layout_and_as_json(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == [
         f"{name}-{k}.png" for name in ("ch2-manipulator", "ch3-cylindrical") for k in ("controls", "iet", "outputs", "triggers")]
     assert all(p.stat().st_size > 5000 for p in tmp_path.iterdir())
+
+
+FLEET = """
+name = "mine"
+kind = "consensus"
+[defaults]
+T = 1.0
+followers = [{ x = 0.0, y = 0.0 }, { x = 1.0, y = 0.0 }]
+[[runs]]
+mode = "ca"
+"""
+
+
+@pytest.mark.parametrize("graph, message", [
+    ("A = [[0, 0], [0, 0]]\nB = [1, 0]", "follower 2 cannot be reached from the leader"),
+    ("A = [[0, 0], [1, 1]]\nB = [1, 0]", "A[2][2] = 1 is a self-loop at follower 2"),
+    ("A = [[0, 0, 0], [1, 0, 0], [0, 1, 0]]\nB = [1, 0]", "A must be 2 x 2 (B lists 2 followers), got 3 rows"),
+])
+def test_a_bad_fleet_graph_exits_2_naming_it(tmp_path, capsys, graph, message):
+    path = tmp_path / "mine.toml"
+    path.write_text(FLEET.replace("[[runs]]", "[defaults.graph]\n" + graph + "\n[[runs]]"))
+    assert main(["sim", str(path)]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_sim_runs_a_fleet_in_table_6_1_s_layout_and_as_json(tmp_path):
+    table = _hil("sim", "ch6-consensus")
+    assert table.returncode == 0, table.stderr
+    lines = table.stdout.splitlines()
+    first = next(i for i, line in enumerate(lines) if line.startswith("Agent 1 (f1)"))
+    assert lines[first + 1].split()[:2] == ["thesis", "44"] and "T6.1: Number of Events" in lines[first - 2]
+    runs = json.loads(_hil("sim", "ch6-formation", "--mode", "ca", "--set", "T=4", "--json").stdout)["runs"]
+    assert [r["mode"] for r in runs] == ["ca", "ca", "tt"]
+    keys = {"id", "leader_linked", "events", "bandwidth_usage_pct", "iet_mean", "iet_max", "final_error",
+            "max_err_second_half"}
+    assert all(keys <= set(a) for r in runs for a in r["agents"]) and len(runs[0]["agents"]) == 6
+    assert main(["sim", "ch6-consensus", "--set", "T=1", "--mode", "tt", "--plots", str(tmp_path)]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        f"ch6-consensus-run1-{k}.png" for k in ("controls", "errors", "iet", "triggers", "xy")]

@@ -3,13 +3,17 @@ import math
 import msgpack
 import pytest
 
-from hil.messages import CommandMsg, HeartbeatMsg, StateMsg, TickMsg, decode, encode
+from hil.messages import AgentStateMsg, CommandMsg, HeartbeatMsg, StateMsg, TickMsg, decode, encode
 
 STATE = StateMsg(3, 0.06, (1.0, 2.0, 0.5), (0.1, 0.2))
 CMD = CommandMsg(7, 0.1, (0.3, -0.1), 2.5, 3.5, (0.2, 0.1))
 
 
-@pytest.mark.parametrize("msg", [STATE, CMD, TickMsg(4, 9), HeartbeatMsg(2), StateMsg(1, 0.0, (0.0,) * 3, (0.0,) * 2, cfg=3)])
+AGENT = AgentStateMsg(5, (1.0, -2.0, 0.3), (0.5, 0.1, 0.2), (0.0, -0.1, 0.05))
+
+
+@pytest.mark.parametrize("msg", [STATE, CMD, TickMsg(4, 9), HeartbeatMsg(2), StateMsg(1, 0.0, (0.0,) * 3, (0.0,) * 2, cfg=3),
+                                 AGENT])
 def test_round_trip(msg):
     assert decode(encode(msg, 11), type(msg), 11) == (msg, None)
 
@@ -44,3 +48,15 @@ def test_bad_payloads_are_refused_with_a_reason(data, reason):
 def test_a_command_with_a_bad_state_seq_is_refused():
     data = msgpack.packb({**msgpack.unpackb(encode(CMD, 11)), "state_seq": 1.5})
     assert decode(data, CommandMsg, 11) == (None, "misshapen field")
+
+
+@pytest.mark.parametrize("change, reason", [
+    ({"q": [1.0, 2.0]}, "misshapen field"),
+    ({"ddq": [0.0, math.nan, 0.0]}, "non-finite number"),
+    ({"dq": "fast"}, "misshapen field"),
+    ({"seq": -3}, "sequence number"),
+    ({"extra": 1}, "missing or extra field"),
+])
+def test_a_bad_agent_state_is_refused_with_a_reason(change, reason):
+    data = msgpack.packb({**msgpack.unpackb(encode(AGENT, 2)), **change})
+    assert decode(data, AgentStateMsg, 2) == (None, reason)

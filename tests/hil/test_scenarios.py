@@ -4,9 +4,8 @@ import pytest
 
 from hil import scenarios
 from hil.descriptor import ConfigError, RunDescriptor
-from hil.strict_feedback import benchmark
 
-ROBOT_SCENARIOS = [n for n in scenarios.available() if not benchmark.is_benchmark(scenarios.read(n)[1])]
+ROBOT_SCENARIOS = [n for n in scenarios.available() if scenarios.read(n)[1].get("kind") is None]
 
 
 @pytest.mark.parametrize("name", ROBOT_SCENARIOS)

@@ -1,0 +1,303 @@
+"""Fleets over Zenoh: hosts of agents (``hil fleet host``) and the launcher (``hil fleet run``).
+
+Every agent of a fleet ``F`` publishes its state at each step on ``hil/F-<agent>/state``
+(agents: ``leader``, ``f1`` .. ``fN``), a msgpack ``AgentStateMsg`` whose ``run`` field is the
+run's number. A host runs the agents it is given, for every run of the scenario, in the lockstep
+schedule of ``hil.consensus.fleet`` over one Zenoh session: at step k each hosted agent puts its
+state k, then each hosted follower waits for state k of every agent it listens to, passes them
+through its links' netem and steps. Since state k depends only on what came before step k, any
+split of the agents over processes gives the numbers of ``hil sim``. A state that has not come
+after 0.5 s is asked for from its sender's history (``hil/F-<agent>/history``), so that a
+subscription declared late loses nothing. Before each run every host waits for all the run's
+agents' liveliness tokens (``hil/F-<agent>/alive/run<N>``); after it, each follower's figures go
+to ``hil/F-<agent>/telemetry/summary``, and the host keeps answering history queries until every
+agent's ``alive/end<N>`` token has been up. A message's ``run`` is a digest of the run's number
+and configuration: hosts started with different options drop each other's states ("other run",
+counted and logged once) instead of mixing them.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+
+import msgpack
+import zenoh
+
+from hil import keys, messages
+from hil.consensus.fleet import LEADER, FleetRun, Follower, figures, follower_id, leader_path, leader_state
+from hil.consensus.law import AgentState
+from hil.messages import AgentStateMsg
+from hil.zenoh_session import SessionUnavailable, close_session, open_session
+
+log = logging.getLogger("hil.fleet")
+ASK_AFTER = 0.5  # s without an expected state before asking its sender's history
+
+
+class FleetFailed(Exception):
+    """A fleet run could not go on (an agent silent beyond the timeout)."""
+
+
+def run_tag(run: FleetRun, number: int) -> int:
+    """The ``run`` field of a run's messages: its number and a digest of its configuration, so
+    that hosts started with different options, or a stale host, never mix their states."""
+    digest = hashlib.sha256(f"{number}:{run!r}".encode()).digest()
+    return int.from_bytes(digest[:6], "big")
+
+
+def agent_ids(run: FleetRun) -> list[str]:
+    """Every agent of a run: the leader, then the followers."""
+    return [LEADER] + [follower_id(i) for i in range(run.graph.size)]
+
+
+class Roll:
+    """Every liveliness token of a fleet that has ever been up (a subscriber with history, so a
+    token seen once counts even if its agent has left since)."""
+
+    def __init__(self, session: zenoh.Session, fleet: str):
+        self._seen: set[str] = set()
+        self._cond = threading.Condition()
+        self._sub = session.liveliness().declare_subscriber(f"hil/{fleet}-$*/alive/*", self._on_token, history=True)
+
+    def _on_token(self, sample: zenoh.Sample) -> None:
+        if sample.kind == zenoh.SampleKind.PUT:
+            with self._cond:
+                self._seen.add(str(sample.key_expr))
+                self._cond.notify_all()
+
+    def wait(self, fleet: str, agents: list[str], tag: str, timeout: float) -> None:
+        """Until every agent has had its token ``alive/<tag>`` up; FleetFailed after ``timeout`` [s]."""
+        wanted = {keys.alive(f"{fleet}-{a}", tag) for a in agents}
+        with self._cond:
+            if not self._cond.wait_for(lambda: wanted <= self._seen, timeout=timeout):
+                missing = sorted(w.split("/")[1] for w in wanted - self._seen)
+                raise FleetFailed(f"fleet {fleet!r}: no {tag!r} from {', '.join(missing)} in {timeout:g} s")
+
+    def undeclare(self) -> None:
+        self._sub.undeclare()
+
+
+@dataclass
+class Host:
+    """The agents ``agents`` of one fleet run, hosted over ``session``.
+
+    Parameters
+    ----------
+    session : the host's Zenoh session
+    fleet : the fleet's id (the prefix of its agents' keys)
+    run : the run
+    number : the run's number in the scenario (with a digest of its configuration, every message's ``run``)
+    agents : the ids of the agents this host runs
+    roll : the host's record of the fleet's liveliness tokens
+    timeout : how long to wait for an agent [s] before giving up
+    """
+
+    session: zenoh.Session
+    fleet: str
+    run: FleetRun
+    number: int
+    agents: list[str]
+    roll: Roll
+    timeout: float = 10.0
+    dropped: dict = field(default_factory=dict)  # malformed or foreign messages, by reason
+
+    def __post_init__(self) -> None:
+        self._tag = run_tag(self.run, self.number)
+        ids = {follower_id(i): i for i in range(self.run.graph.size)}
+        self.followers = {a: Follower(self.run, ids[a]) for a in self.agents if a != LEADER}
+        self._sent: dict[str, list[AgentState]] = {a: [] for a in self.agents}
+        self._inbox: dict[str, dict[int, AgentState]] = {}
+        self._cond = threading.Condition()
+        self._declared = []
+        for sender in sorted({s for f in self.followers.values() for s in f.links}):
+            self._inbox[sender] = {}
+            self._declared.append(self.session.declare_subscriber(
+                keys.state(self._robot(sender)), lambda sample, s=sender: self._on_state(s, sample.payload.to_bytes())))
+        self._publishers = {a: self.session.declare_publisher(keys.state(self._robot(a))) for a in self.agents}
+        self._declared += list(self._publishers.values())
+        for a in self.agents:
+            self._declared.append(self.session.declare_queryable(
+                f"hil/{self._robot(a)}/history", lambda query, a=a: self._answer(a, query)))
+        # the run's tokens stay up until the host leaves: a fast agent that has passed the barrier
+        # must still be seen there by the slower ones (``tokens``, undeclared with the session)
+        self.tokens = [self.session.liveliness().declare_token(self._alive(a)) for a in self.agents]
+
+    def _robot(self, agent: str) -> str:
+        return f"{self.fleet}-{agent}"
+
+    def _alive(self, agent: str) -> str:
+        return keys.alive(self._robot(agent), f"run{self.number}")
+
+    def _on_state(self, sender: str, data: bytes) -> None:
+        msg, reason = messages.decode(data, AgentStateMsg, self._tag)
+        if msg is None:
+            if reason not in self.dropped:
+                log.warning("fleet %s run %d: dropping a state from %s (%s); counted", self.fleet, self.number,
+                            sender, reason)
+            self.dropped[reason] = self.dropped.get(reason, 0) + 1
+            return
+        with self._cond:
+            self._inbox[sender][msg.seq] = AgentState(msg.q, msg.dq, msg.ddq)
+            self._cond.notify_all()
+
+    def _answer(self, agent: str, query: zenoh.Query) -> None:
+        try:
+            k = msgpack.unpackb(query.payload.to_bytes())["k"] if query.payload else -1
+            state = self._sent[agent][k] if 0 <= k < len(self._sent[agent]) else None
+        except Exception:  # a malformed query gets no answer
+            return
+        if state is not None:
+            query.reply(query.key_expr, messages.encode(AgentStateMsg(k, *state), self._tag))
+
+    def _publish(self, agent: str, k: int, state: AgentState) -> None:
+        self._sent[agent].append(state)
+        self._publishers[agent].put(messages.encode(AgentStateMsg(k, *state), self._tag))
+
+    def _await(self, sender: str, k: int) -> AgentState:
+        """State k of ``sender``, asking its history when it is late; FleetFailed after the timeout."""
+        deadline = time.monotonic() + self.timeout
+        while True:
+            with self._cond:
+                self._cond.wait_for(lambda: k in self._inbox[sender], timeout=ASK_AFTER)
+                if k in self._inbox[sender]:
+                    return self._inbox[sender][k]
+            if time.monotonic() > deadline:
+                raise FleetFailed(f"fleet {self.fleet!r} run {self.number}: no state {k} from {sender} "
+                                  f"in {self.timeout:g} s")
+            for reply in self.session.get(f"hil/{self._robot(sender)}/history", payload=msgpack.packb({"k": k}),
+                                          timeout=ASK_AFTER):
+                if reply.ok is not None:
+                    self._on_state(sender, reply.ok.payload.to_bytes())
+
+    def run_all(self) -> dict[str, dict]:
+        """Run every step; each hosted follower's summary (its figures and its in-links')."""
+        self.roll.wait(self.fleet, agent_ids(self.run), f"run{self.number}", self.timeout)
+        for k in range(self.run.steps):
+            for a in self.agents:
+                self._publish(a, k, leader_state(self.run, k) if a == LEADER else self.followers[a].state(k))
+            for f in self.followers.values():
+                f.take(k, {s: self._await(s, k) for s in f.links})
+            for f in self.followers.values():
+                f.step(k)
+            with self._cond:  # every hosted follower has taken state k
+                for inbox in self._inbox.values():
+                    inbox.pop(k, None)
+        path = leader_path(self.run)
+        out = {}
+        for n, (a, f) in enumerate(self.followers.items()):
+            agent, links = f.figures(path)
+            out[a] = {"fleet": self.fleet, "run": self.number, "agent": agent, "links": links,
+                      "dropped": dict(self.dropped) if n == 0 else {}}  # the host's drops, once
+            self.session.put(keys.summary(self._robot(a)), msgpack.packb(out[a]))
+        # every agent's history stays answerable until every host is through the run
+        end = [self.session.liveliness().declare_token(keys.alive(self._robot(a), f"end{self.number}"))
+               for a in self.agents]
+        self.roll.wait(self.fleet, agent_ids(self.run), f"end{self.number}", self.timeout)
+        for token in end:
+            token.undeclare()
+        return out
+
+    def close(self) -> None:
+        for d in self._declared:
+            d.undeclare()
+
+
+def host(conf: zenoh.Config, fleet: str, runs: list[FleetRun], agents: list[str], timeout: float) -> int:
+    """``hil fleet host``: run ``agents`` through every run; the exit code."""
+    try:
+        session = open_session(conf, timeout)
+    except SessionUnavailable as exc:
+        print(f"hil fleet host: {exc}", file=sys.stderr)
+        return 1
+    roll = Roll(session, fleet)
+    try:
+        for number, run in enumerate(runs):
+            h = Host(session, fleet, run, number, agents, roll, timeout)
+            try:
+                h.run_all()
+            finally:
+                h.close()
+        return 0
+    except FleetFailed as exc:
+        print(f"hil fleet host: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        roll.undeclare()
+        close_session(session)
+
+
+def split(ids: list[str], processes: int | None) -> list[list[str]]:
+    """The agents per process: one each (``processes`` None), or dealt round-robin into that many."""
+    if processes is None:
+        return [[a] for a in ids]
+    n = max(1, min(processes, len(ids)))
+    return [ids[i::n] for i in range(n)]
+
+
+def launch(conf: zenoh.Config, endpoint: str, fleet: str, runs: list[FleetRun], host_args: list[str],
+           processes: int | None, timeout: float) -> list[dict]:
+    """``hil fleet run``: a router session on ``endpoint``, one ``hil fleet host`` process per group
+    of agents (connected to it as clients), every run's figures assembled from the summaries."""
+    conf.insert_json5("mode", '"router"')
+    conf.insert_json5("listen/endpoints", f'["{endpoint}"]')
+    conf.insert_json5("connect/endpoints", "[]")
+    session = open_session(conf, 0.0)
+    got: dict[tuple[int, str], dict] = {}
+    cond = threading.Condition()
+
+    def on_summary(sample: zenoh.Sample) -> None:
+        try:
+            s = msgpack.unpackb(sample.payload.to_bytes(), raw=False)
+            item = (s["run"], s["agent"]["id"])
+            if s["fleet"] != fleet:  # a fleet whose id starts with this one's
+                return
+        except Exception:
+            return
+        with cond:
+            got[item] = s
+            cond.notify_all()
+
+    sub = session.declare_subscriber(keys.summary(f"{fleet}-$*"), on_summary)
+    procs = []
+    try:
+        for group in split(agent_ids(runs[0]), processes):
+            cmd = [sys.executable, "-m", "hil.cli", "fleet", "host", *host_args, "--fleet", fleet, "--agents",
+                   ",".join(group), "--timeout", str(timeout), "--zenoh-mode", "client", "--connect", endpoint]
+            procs.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
+        wanted = {(n, follower_id(i)) for n, run in enumerate(runs) for i in range(run.graph.size)}
+        with cond:
+            while not wanted <= set(got):
+                if any(p.poll() not in (None, 0) for p in procs) or all(p.poll() is not None for p in procs):
+                    break
+                cond.wait(timeout=0.2)
+        errors = [p.communicate()[1].strip() for p in procs if p.wait() != 0]
+        if errors or not wanted <= set(got):
+            raise FleetFailed("; ".join(e for e in errors if e) or "a host ended without its summaries")
+        out = []
+        for n, run in enumerate(runs):
+            parts = [got[(n, follower_id(i))] for i in range(run.graph.size)]
+            fig = figures(run, [p["agent"] for p in parts], [x for p in parts for x in p["links"]])
+            fig["dropped_messages"] = _summed(p["dropped"] for p in parts)
+            fig["processes"] = len(procs)
+            out.append(fig)
+        return out
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+        sub.undeclare()
+        close_session(session)
+
+
+def _summed(counts) -> dict:
+    """Counters by reason, added up."""
+    out: dict = {}
+    for c in counts:
+        for reason, n in c.items():
+            out[reason] = out.get(reason, 0) + n
+    return out

@@ -1,0 +1,87 @@
+"""Fleets over Zenoh on localhost: one process per agent, or many agents per process, give the
+figures of hil sim; so do they under 10 % loss on every link; a malformed state is dropped."""
+
+import json
+import time
+
+import msgpack
+import zenoh
+
+from hil import keys, scenarios
+from hil.consensus import process, scenario
+from hil.demo import free_port
+from hil.messages import AgentStateMsg, encode
+from tests.integration.conftest import hil
+
+
+def _figures(*args):
+    r = hil(*args, "--json", timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return json.loads(r.stdout)["runs"]
+
+
+def _without_processes(runs):
+    return [{k: v for k, v in run.items() if k != "processes"} for run in runs]
+
+
+def test_ch6_consensus_over_zenoh_gives_the_figures_of_hil_sim_per_agent_and_in_one_process():
+    sim = _figures("sim", "ch6-consensus")
+    per_agent = _figures("fleet", "run", "ch6-consensus", "--port", str(free_port()))
+    one = _figures("fleet", "run", "ch6-consensus", "--processes", "1", "--port", str(free_port()))
+    assert [r["processes"] for r in per_agent] == [5] * 3 and [r["processes"] for r in one] == [1] * 3
+    assert _without_processes(per_agent) == sim and _without_processes(one) == sim
+
+
+def test_under_loss_on_every_link_the_zenoh_fleet_is_the_simulated_one_and_reports_the_drops():
+    args = ("--mode", "ca", "--set", 'netem="loss 10%"', "--seed", "5")
+    sim = _figures("sim", "ch6-formation", *args)
+    over = _figures("fleet", "run", "ch6-formation", *args, "--processes", "3", "--port", str(free_port()))
+    assert _without_processes(over) == sim
+    for run in over:
+        assert not run["diverged"] and all(100 < link["dropped"] < 200 for link in run["links"])
+
+
+def test_a_malformed_state_is_dropped_and_counted_and_never_reaches_a_follower():
+    origin, data = scenarios.read("ch6-consensus")
+    run = scenario.load(origin, data, [("T", 0.1)]).runs[0]
+    conf = zenoh.Config()
+    conf.insert_json5("listen/endpoints", f'["tcp/127.0.0.1:{free_port()}"]')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    session = zenoh.open(conf)
+    try:
+        host = process.Host(session, "t", run, 0, ["f1"], process.Roll(session, "t"))
+        key, tag = keys.state("t-leader"), process.run_tag(run, 0)
+        for junk in (b"\xc1", msgpack.packb({"v": 1, "type": "agent-state", "run": tag, "seq": 0}),
+                     encode(AgentStateMsg(0, (0.0, 0.0, float("nan")), (0.0,) * 3, (0.0,) * 3), tag),
+                     encode(AgentStateMsg(0, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3), process.run_tag(run, 1))):
+            session.put(key, junk)
+        deadline = time.monotonic() + 5.0
+        while sum(host.dropped.values()) < 4 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert host.dropped == {"not msgpack": 1, "missing or extra field": 1, "non-finite number": 1,
+                                "other run": 1}
+        assert host._inbox == {"leader": {}}  # nothing reached f1
+        host.close()
+    finally:
+        session.close()
+
+
+def test_a_state_published_before_its_listener_subscribed_is_fetched_from_the_history():
+    origin, data = scenarios.read("ch6-consensus")
+    run = scenario.load(origin, data, [("T", 0.1)]).runs[0]
+    conf = zenoh.Config()
+    conf.insert_json5("listen/endpoints", f'["tcp/127.0.0.1:{free_port()}"]')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    session = zenoh.open(conf)
+    try:
+        roll = process.Roll(session, "h")
+        leader = process.Host(session, "h", run, 0, ["leader"], roll)
+        for k in range(3):  # nobody listens yet: these puts reach no one
+            leader._publish("leader", k, process.leader_state(run, k))
+        follower = process.Host(session, "h", run, 0, ["f1"], roll)
+        assert follower._inbox["leader"] == {}
+        assert follower._await("leader", 2) == process.leader_state(run, 2)  # asked for, after 0.5 s
+        follower.close()
+        leader.close()
+    finally:
+        session.close()
