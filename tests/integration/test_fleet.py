@@ -5,6 +5,7 @@ import json
 import time
 
 import msgpack
+import pytest
 import zenoh
 
 from hil import keys, scenarios
@@ -41,47 +42,47 @@ def test_under_loss_on_every_link_the_zenoh_fleet_is_the_simulated_one_and_repor
         assert not run["diverged"] and all(100 < link["dropped"] < 200 for link in run["links"])
 
 
-def test_a_malformed_state_is_dropped_and_counted_and_never_reaches_a_follower():
-    origin, data = scenarios.read("ch6-consensus")
-    run = scenario.load(origin, data, [("T", 0.1)]).runs[0]
+@pytest.fixture
+def session():
+    """A Zenoh peer session of its own on loopback."""
     conf = zenoh.Config()
     conf.insert_json5("listen/endpoints", f'["tcp/127.0.0.1:{free_port()}"]')
     conf.insert_json5("scouting/multicast/enabled", "false")
-    session = zenoh.open(conf)
-    try:
-        host = process.Host(session, "t", run, 0, ["f1"], process.Roll(session, "t"))
-        key, tag = keys.state("t-leader"), process.run_tag(run, 0)
-        for junk in (b"\xc1", msgpack.packb({"v": 1, "type": "agent-state", "run": tag, "seq": 0}),
-                     encode(AgentStateMsg(0, (0.0, 0.0, float("nan")), (0.0,) * 3, (0.0,) * 3), tag),
-                     encode(AgentStateMsg(0, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3), process.run_tag(run, 1))):
-            session.put(key, junk)
-        deadline = time.monotonic() + 5.0
-        while sum(host.dropped.values()) < 4 and time.monotonic() < deadline:
-            time.sleep(0.01)
-        assert host.dropped == {"not msgpack": 1, "missing or extra field": 1, "non-finite number": 1,
-                                "other run": 1}
-        assert host._inbox == {"leader": {}}  # nothing reached f1
-        host.close()
-    finally:
-        session.close()
+    s = zenoh.open(conf)
+    yield s
+    s.close()
 
 
-def test_a_state_published_before_its_listener_subscribed_is_fetched_from_the_history():
+def _short_run():
     origin, data = scenarios.read("ch6-consensus")
-    run = scenario.load(origin, data, [("T", 0.1)]).runs[0]
-    conf = zenoh.Config()
-    conf.insert_json5("listen/endpoints", f'["tcp/127.0.0.1:{free_port()}"]')
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    session = zenoh.open(conf)
-    try:
-        roll = process.Roll(session, "h")
-        leader = process.Host(session, "h", run, 0, ["leader"], roll)
-        for k in range(3):  # nobody listens yet: these puts reach no one
-            leader._publish("leader", k, process.leader_state(run, k))
-        follower = process.Host(session, "h", run, 0, ["f1"], roll)
-        assert follower._inbox["leader"] == {}
-        assert follower._await("leader", 2) == process.leader_state(run, 2)  # asked for, after 0.5 s
-        follower.close()
-        leader.close()
-    finally:
-        session.close()
+    return scenario.load(origin, data, [("T", 0.1)]).runs[0]
+
+
+def test_a_malformed_state_is_dropped_and_counted_and_never_reaches_a_follower(session):
+    run = _short_run()
+    host = process.Host(session, "t", run, 0, ["f1"], process.Roll(session, "t"))
+    key, tag = keys.state("t-leader"), process.run_tag(run, 0)
+    for junk in (b"\xc1", msgpack.packb({"v": 1, "type": "agent-state", "run": tag, "seq": 0}),
+                 encode(AgentStateMsg(0, (0.0, 0.0, float("nan")), (0.0,) * 3, (0.0,) * 3), tag),
+                 encode(AgentStateMsg(0, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3), process.run_tag(run, 1))):
+        session.put(key, junk)
+    deadline = time.monotonic() + 5.0
+    while sum(host.dropped.values()) < 4 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert host.dropped == {"not msgpack": 1, "missing or extra field": 1, "non-finite number": 1,
+                            "other run": 1}
+    assert host._inbox == {"leader": {}}  # nothing reached f1
+    host.close()
+
+
+def test_a_state_published_before_its_listener_subscribed_is_fetched_from_the_history(session):
+    run = _short_run()
+    roll = process.Roll(session, "h")
+    leader = process.Host(session, "h", run, 0, ["leader"], roll)
+    for k in range(3):  # nobody listens yet: these puts reach no one
+        leader._publish("leader", k, process.leader_state(run, k))
+    follower = process.Host(session, "h", run, 0, ["f1"], roll)
+    assert follower._inbox["leader"] == {}
+    assert follower._await("leader", 2) == process.leader_state(run, 2)  # asked for, after 0.5 s
+    follower.close()
+    leader.close()
