@@ -118,7 +118,11 @@ class Host:
             self._inbox[sender] = {}
             self._declared.append(self.session.declare_subscriber(
                 keys.state(self._robot(sender)), lambda sample, s=sender: self._on_state(s, sample.payload.to_bytes())))
-        self._publishers = {a: self.session.declare_publisher(keys.state(self._robot(a))) for a in self.agents}
+        # BLOCK: a state must never be lost at the Zenoh level (the leader puts a whole run at once;
+        # with DROP a flood loses messages, docs/zenoh notes); only netem loses states
+        self._publishers = {a: self.session.declare_publisher(keys.state(self._robot(a)),
+                                                              congestion_control=zenoh.CongestionControl.BLOCK)
+                            for a in self.agents}
         self._declared += list(self._publishers.values())
         for a in self.agents:
             self._declared.append(self.session.declare_queryable(
