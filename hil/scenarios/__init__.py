@@ -79,6 +79,19 @@ def parts(origin: str, data: dict, header_keys) -> tuple[dict, list, str]:
     return defaults, raw, str(data.get("name", Path(origin).stem))
 
 
+def thesis_figures(figures: Any, known, prefix: str) -> dict:
+    """A run's ``thesis`` table, checked: a table of numbers, each a figure in ``known``;
+    ConfigError messages start with ``prefix``."""
+    if not isinstance(figures, dict):
+        raise ConfigError(f"{prefix}thesis must be a table of figures, got {figures!r}")
+    for key, value in figures.items():
+        if key not in known:
+            raise ConfigError(f"{prefix}thesis: unknown figure {key!r}{_suggest(key, known)}")
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{prefix}thesis.{key} must be a number, got {value!r}")
+    return dict(figures)
+
+
 def load(name_or_path: str, overrides: Iterable[tuple[str, Any]] = (), mode: str | None = None,
          zetas: list[float] | None = None) -> Scenario:
     """Load, apply ``overrides`` (dotted key, value) to every run, filter by mode, expand zetas.
@@ -125,14 +138,7 @@ def _merge(defaults: dict, run: dict, origin: str, index: int) -> tuple[dict, di
     if not isinstance(run, dict):
         raise ConfigError(f"{origin}: runs[{index}] must be a table")
     merged = copy.deepcopy(defaults)
-    thesis = run.get("thesis", {})
-    if not isinstance(thesis, dict):
-        raise ConfigError(f"{origin}: runs[{index}].thesis must be a table of figures, got {thesis!r}")
-    for key, value in thesis.items():
-        if key not in THESIS_FIGURES:
-            raise ConfigError(f"{origin}: runs[{index}].thesis: unknown figure {key!r}{_suggest(key, THESIS_FIGURES)}")
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{origin}: runs[{index}].thesis.{key} must be a number, got {value!r}")
+    thesis = thesis_figures(run.get("thesis", {}), THESIS_FIGURES, f"{origin}: runs[{index}].")
     for key, value in run.items():
         if key == "thesis":
             continue

@@ -18,7 +18,7 @@ import numpy as np
 
 from hil import metrics
 from hil.descriptor import ConfigError, _suggest
-from hil.scenarios import parts
+from hil.scenarios import parts, thesis_figures
 from hil.strict_feedback.etac import BacksteppingETAC
 from hil.strict_feedback.etsmc import SlidingModeScheme
 from hil.strict_feedback.loop import LoopResult, delay_steps, simulate
@@ -136,20 +136,9 @@ def load(origin: str, data: dict, overrides: Iterable[tuple[str, Any]] = (), zet
             one = dict(merged, zeta=zeta) if zeta is not None else merged
             where = f"{origin}: run {i + 1} ({merged.get('label', merged.get('scheme'))})"
             runs.append(_run(name, one, where))
-            thesis.append({} if overrides or zeta is not None else _thesis(figures, where))
+            thesis.append({} if overrides or zeta is not None else thesis_figures(figures, THESIS_KEYS, f"{where}: "))
     return Benchmark(name, str(data.get("title", name)), str(data.get("source", "")), str(data.get("table", "")),
                      runs, thesis)
-
-
-def _thesis(figures: Any, where: str) -> dict:
-    if not isinstance(figures, dict):
-        raise ConfigError(f"{where}: thesis must be a table of figures, got {figures!r}")
-    for key, value in figures.items():
-        if key not in THESIS_KEYS:
-            raise ConfigError(f"{where}: thesis: unknown figure {key!r}{_suggest(key, THESIS_KEYS)}")
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{where}: thesis.{key} must be a number, got {value!r}")
-    return dict(figures)
 
 
 def _number(where: str, key: str, value: Any, low: float = -math.inf, high: float = math.inf,
