@@ -8,6 +8,10 @@ reflects the command is the first one whose speed departs from the old command's
 new setpoint (see ``round_trips``).
 The round trip is bounded below by the wait for the next SIP cycle (uniform over one cycle), so
 the figures to quote are p50 and p99 as multiples of the SIP cycle, beside the ideal 0.5 and 0.99.
+The twin runs without an acceleration profile (``--accel 0,0,0,0``): what is timed is the
+protocol's round trip, not the PatrolBot's ramp. The detection itself lags: the speed departs from
+its trend at p1 |du| = 2.5 m/s^2, so the 3 mm/s threshold is crossed about 1.2 ms after the setpoint
+changes; that lag is in the figures.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ THRESHOLD = 3.0  # [mm/s] departure from the trend that counts (SIP speeds are w
 
 def _twin(port: int, cycle_ms: int) -> subprocess.Popen:
     proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "twin", "--listen", f"127.0.0.1:{port}",
-                             "--sip-cycle", str(cycle_ms)], stderr=subprocess.PIPE, text=True)
+                             "--sip-cycle", str(cycle_ms), "--accel", "0,0,0,0"], stderr=subprocess.PIPE, text=True)
     while "listening" not in proc.stderr.readline():
         if proc.poll() is not None:
             raise SystemExit("hil twin did not start")

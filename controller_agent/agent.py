@@ -28,12 +28,14 @@ from hil.compensator import AuxiliaryCompensator
 from hil.control.backstepping import AdaptiveBackstepping, Gains, LawOutput
 from hil.descriptor import RunDescriptor
 from hil.messages import CommandMsg, StateMsg
+from hil.patrolbot import quantised_command
 from hil.predictor import StatePredictor
 from hil.references import make_reference
 from hil.transport import Transport
 from hil.triggers import LyapunovTrigger, norm
 
 SENT_KEPT = 1000  # commands whose send times are kept for matching echoed sequence numbers
+ESTIMATES_EVERY = 10.0  # [s] of run time between the records of |Theta-hat| and |G-hat|
 
 @dataclass
 class ControllerTrace:
@@ -44,6 +46,7 @@ class ControllerTrace:
     sent: list = field(default_factory=list)
     commands: list = field(default_factory=list)
     j_positive: list = field(default_factory=list)  # steps whose update had J0 > 0
+    estimates: list = field(default_factory=list)  # [t [s], |Theta-hat|, |G-hat|] every ESTIMATES_EVERY
 
 
 class ControllerAgent:
@@ -66,9 +69,12 @@ class ControllerAgent:
         self.gains = Gains(tuple(desc.gain("c1")), tuple(desc.gain("c2")), desc.gain("kappa1"),
                            tuple(desc.gain("gamma1")), tuple(desc.gain("gamma2")))
         self.law = AdaptiveBackstepping(model, self.gains, theta0, p0, feedforward=desc.mode != "sc",
-                                        adaptive=desc.adaptation, box=tuple(desc.projection))
+                                        adaptive=desc.adaptation, box=tuple(desc.projection),
+                                        leakage=desc.leakage)
         self.compensator: AuxiliaryCompensator | None = None
         self.predictor: StatePredictor | None = None
+        self._held_back = 0.0  # the largest error the margins of earlier versions' triggers held back
+        self.trigger: LyapunovTrigger | None = None
         self._configure(desc)
         self.latest: StateMsg | None = None
         self.u_et: tuple[float, float] = (0.0, 0.0)
@@ -86,7 +92,10 @@ class ControllerAgent:
         running for the same delay carries on."""
         self.desc = desc
         self.law.feedforward = desc.mode != "sc"
-        self.trigger = LyapunovTrigger(desc.zeta, self.gains.c1, self.gains.c2)
+        self.law.leakage = desc.leakage
+        if self.trigger is not None:  # a live change: the new version's trigger starts afresh
+            self._held_back = max(self._held_back, self.trigger.rule.held_back)
+        self.trigger = LyapunovTrigger(desc.zeta, self.gains.c1, self.gains.c2, desc.trigger())
         tau_ca = desc.nominal_delay("ca")
         if desc.compensation != "eta":
             self.compensator = None
@@ -134,6 +143,8 @@ class ControllerAgent:
     def advance(self, k: int) -> None:
         """End of step k: advance the auxiliary system (5.14) or the predictor (5.42) over dt."""
         t = k * self.desc.dt
+        if k % max(1, round(ESTIMATES_EVERY / self.desc.dt)) == 0:
+            self.trace.estimates.append([t, norm(self.law.theta_hat), norm(self.law.g_hat())])
         if self.compensator and self.latest:
             self.compensator.step(self.desc.dt, self.latest.q[2], self.law.g_hat(), self.u_et,
                                   self.held_at(t - self.modelled_delay))
@@ -183,6 +194,8 @@ class ControllerAgent:
                 self.trace.j_positive.append(k)
             if self.desc.mode == "ca":
                 send = decision.fire or self.seq == 0
+            if send:
+                self.trigger.sent()
         if send:
             self._send(k, t, out)
         self.trace.t.append(t)
@@ -195,7 +208,9 @@ class ControllerAgent:
         return self.law.control(q, nu, ref, c.eta1, c.eta2, c.eta1_dot(q[2]))
 
     def _send(self, k: int, t: float, out: LawOutput) -> None:
-        u = self.u_et = out.u
+        """Send u, in the robot's command units where it takes ARCOS's (so that the compensator and
+        the predictor work with the command the robot obeys)."""
+        u = self.u_et = quantised_command(out.u) if self.desc.arcos_actuation else out.u
         self.history.append((t, u))
         self.sent_at[self.seq] = t
         self.sent_at.pop(self.seq - SENT_KEPT, None)
@@ -214,7 +229,8 @@ class ControllerAgent:
         counters = [c for _, _, c in self._phases[1:]] + [self._counters()]
         phases = [{"version": v, "start_step": a, "end_step": b, **self._figures(a, b, c, later)}
                   for (v, a, c), b, later in zip(self._phases, ends, counters)]
-        return {**self._figures(0, steps, self._phases[0][2], counters[-1]), "phases": phases}
+        return {**self._figures(0, steps, self._phases[0][2], counters[-1]), "phases": phases,
+                "estimates": self.trace.estimates, "margin_held_back": max(self._held_back, self.trigger.rule.held_back)}
 
     def _figures(self, a: int, b: int, start: dict, end: dict) -> dict:
         """Figures over steps a .. b - 1; counters as their growth from ``start`` to ``end``."""

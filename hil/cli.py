@@ -31,14 +31,18 @@ def _zetas(text: str) -> list[float]:
     return out
 
 
-def _seconds(text: str) -> float:
+def _non_negative(text: str, noun: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+        raise argparse.ArgumentTypeError(f"{text!r} is not a {noun}") from None
     if not (math.isfinite(value) and value >= 0.0):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number of seconds >= 0")
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite {noun} >= 0")
     return value
+
+
+def _seconds(text: str) -> float:
+    return _non_negative(text, "number of seconds")
 
 
 class Assignment(tuple):
@@ -96,6 +100,13 @@ def _sip_cycle(text: str) -> float:
     return ms / 1000.0
 
 
+def _accels(text: str) -> tuple[int, int, int, int]:
+    parts = text.split(",")
+    if len(parts) != 4 or not all(p.strip().isdigit() and int(p) <= 32767 for p in parts):
+        raise argparse.ArgumentTypeError(f"{text!r} is not four whole numbers 0-32767 (mm/s^2, mm/s^2, deg/s^2, deg/s^2)")
+    return tuple(int(p) for p in parts)  # type: ignore[return-value]
+
+
 def _count(text: str) -> int:
     try:
         value = int(text)
@@ -117,6 +128,10 @@ def _zeta(text: str) -> float:
     if "," in text:
         raise argparse.ArgumentTypeError(f"zeta {text!r}: give one value")
     return _zetas(text)[0]
+
+
+def _margin(text: str) -> str | float:
+    return text if text == "auto" else _non_negative(text, "number")
 
 
 def _netem_spec(text: str) -> str:
@@ -206,6 +221,10 @@ def build_parser() -> argparse.ArgumentParser:
     twin.add_argument("--watchdog", type=_positive_seconds, default=2.0, metavar="S",
                       help="stop the robot S seconds after the last client packet (default 2)")
     twin.add_argument("--uncertain", action="store_true", help="time-varying parameters (section 5.3.3)")
+    twin.add_argument("--accel", type=_accels, metavar="A,D,RA,RD",
+                      help="the accelerations every session starts with, as CONFIG reports them: TransAccel, "
+                      "TransDecel [mm/s^2], RotAccel, RotDecel [deg/s^2]; 0: none (default: the PatrolBot's "
+                      "300,300,100,100)")
 
     ctrl = sub.add_parser("controller", help="the controller agent: run a scenario against a robot agent")
     ctrl.add_argument("--id", type=_robot_id, default="r1", help="the robot's id (default r1)")
@@ -226,6 +245,9 @@ def build_parser() -> argparse.ArgumentParser:
     cset.add_argument("--id", type=_robot_id, default="r1", help="the robot's id (default r1)")
     cset.add_argument("--mode", choices=("tt", "ca", "sc"), help="channel mode")
     cset.add_argument("--zeta", type=_zeta, help="trigger parameter, in (0, 1)")
+    cset.add_argument("--trigger-form", choices=("thesis", "space", "dynamic"),
+                      help="the triggers' form (docs/robust-triggering.md)")
+    cset.add_argument("--trigger-margin", type=_margin, metavar="M", help='the robust forms\' margin: "auto" or a number >= 0')
     cset.add_argument("--compensation", choices=("none", "eta", "predictor"), help="delay compensation")
     cset.add_argument("--netem-sc", type=_netem_spec, metavar="SPEC", help='robot-to-controller impairments, '
                       'e.g. "delay 100ms loss 1%%" ("" for none)')
@@ -362,8 +384,8 @@ def cmd_sim(args) -> int:
     return 0
 
 
-# the options of hil sim that a strict-feedback benchmark has no use for: it has no robot channels, netem or seed
-NOT_FOR_BENCHMARKS = ("mode", "delay_sc", "delay_ca", "netem_sc", "netem_ca", "seed")
+# the options of hil sim that a strict-feedback benchmark has no use for: it has no robot channels or netem
+NOT_FOR_BENCHMARKS = ("mode", "delay_sc", "delay_ca", "netem_sc", "netem_ca")
 
 
 def _sim_benchmark(args, origin: str, data: dict) -> int:
@@ -375,7 +397,8 @@ def _sim_benchmark(args, origin: str, data: dict) -> int:
         if getattr(args, option) is not None:
             raise ConfigError(f"--{option.replace('_', '-')} does not apply to {origin!r}, a strict-feedback benchmark"
                               f" (its delays are the runs' tau; use --set tau=S)")
-    bench = benchmark.load(origin, data, args.set, args.zeta)
+    seed = [("seed", args.seed)] if args.seed is not None else []  # of the measurement noise (sensor_noise)
+    bench = benchmark.load(origin, data, list(args.set) + seed, args.zeta)
     if args.plots:
         _make_directory(args.plots)
     results = [benchmark.simulate_run(run) for run in bench.runs]
@@ -483,7 +506,7 @@ def cmd_twin(args) -> int:
     except OSError as exc:
         print(f"hil twin: cannot listen on {args.listen[0]}:{args.listen[1]}: {exc.strerror or exc}", file=sys.stderr)
         return 1
-    return server.main(listener, args.sip_cycle, args.watchdog, args.uncertain)
+    return server.main(listener, args.sip_cycle, args.watchdog, args.uncertain, args.accel)
 
 
 def cmd_controller(args) -> int:
@@ -546,8 +569,8 @@ def cmd_channel(args) -> int:
 
     changes = {k: getattr(args, k) for k in CHANNEL_FIELDS if getattr(args, k) is not None}
     if not changes:
-        raise ConfigError("nothing to change: give --mode, --zeta, --compensation, --netem-sc, --netem-ca, "
-                          "--delay-sc or --delay-ca")
+        raise ConfigError("nothing to change: give --mode, --zeta, --trigger-form, --trigger-margin, --compensation, "
+                          "--netem-sc, --netem-ca, --delay-sc or --delay-ca")
 
     def switch(session):
         result = console.change(session, args.id, changes)

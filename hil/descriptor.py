@@ -15,7 +15,9 @@ from typing import Any
 
 from hil.errors import ConfigError
 from hil.models import RobotModel, make_model
+from hil.patrolbot import ACCELERATIONS, SENSINGS, Sensor
 from hil.references import KINDS as REFERENCE_KINDS
+from hil.regularisation import FORMS as TRIGGER_FORMS, SIGMA_MODIFICATION, TriggerForm
 from netem import Channel, Spec, parse
 
 MODES = ("tt", "ca", "sc")
@@ -26,7 +28,8 @@ PLANTS = ("torque", "velocity")
 CLOCKS = ("lockstep", "realtime")
 SCHEMES = ("etac",)
 # what a live channel change may set (``hil channel set``, DESIGN.md section 5)
-CHANNEL_FIELDS = ("mode", "zeta", "compensation", "netem_sc", "netem_ca", "delay_sc", "delay_ca")
+CHANNEL_FIELDS = ("mode", "zeta", "trigger_form", "trigger_margin", "compensation", "netem_sc", "netem_ca",
+                  "delay_sc", "delay_ca")
 
 
 @dataclass(frozen=True)
@@ -49,10 +52,24 @@ class RunDescriptor:
     predictor_age : match measurements with predictions by their ``measured`` age (echoed
         command sequence numbers) or by the ``constant`` nominal delays
     sensor_trigger : ``hold`` (tracking-error hold, default) or ``literal`` (printed triggers)
+    trigger_form : every trigger's form: ``thesis`` (as printed), ``space`` (space-regularised: an
+        event also needs its error outside the noise margin) or ``dynamic`` (Girard's dynamic
+        threshold, with the margin) (hil.regularisation, docs/robust-triggering.md)
+    trigger_margin : the margin, ``"auto"`` (from the noise each agent observes) or a number >= 0
+        in the units of the trigger's error (0: the thesis's decisions)
+    dynamic_theta, dynamic_rate : theta [s] and lambda [1/s] of the dynamic form
+    sigma_modification : sigma of the adaptive laws' leakage toward the nominal parameters (each
+        estimate decays at Gamma_i sigma [1/s]); ``"auto"``: none with the thesis's triggers, SIGMA_MODIFICATION with the robust forms
     delay_sc, delay_ca : constant one-way delays robot-to-controller and back [s] (shorthands)
     netem_sc, netem_ca : each direction's netem spec (netem.spec), emulated at its receiver
     projection : box factors (lo, hi) that keep G-hat within lo..hi times nominal
     sensor_noise : standard deviations of the twin's measurement noise (x, y, theta, v, w)
+    sensing : ``ideal`` (the exact state plus sensor_noise at every sample) or ``arcos`` (SIPs every
+        sip_period, quantised as ARCOS reports them, noise and drift; a velocity robot then also
+        takes VEL/RVEL in their units, along the accel profile) (hil.patrolbot)
+    sip_period : [s] between SIPs with ``arcos`` sensing
+    accel : with ``arcos`` sensing, the velocity robot's (accel, decel) of v [m/s^2] and of w [rad/s^2]
+    odometry_drift : with ``arcos`` sensing, (position [m/sqrt(m)], heading [rad/sqrt(m)]) drift
     plant_step : largest RK4 step of the plant integration [s]
     version : the channel configuration version, 1 at the start of a run, one more per live
         change (``changed``)
@@ -77,12 +94,21 @@ class RunDescriptor:
     predictor_reference: str = "shifted"
     predictor_age: str = "measured"
     sensor_trigger: str = "hold"
+    trigger_form: str = "thesis"
+    trigger_margin: Any = "auto"
+    dynamic_theta: float = 2.0
+    dynamic_rate: float = 2.0
+    sigma_modification: Any = "auto"
     delay_sc: float = 0.0
     delay_ca: float = 0.0
     netem_sc: str = ""
     netem_ca: str = ""
     projection: tuple = (0.5, 2.0)
     sensor_noise: tuple = (0.0, 0.0, 0.0, 0.0, 0.0)
+    sensing: str = "ideal"
+    sip_period: float = 0.1
+    accel: tuple = ACCELERATIONS
+    odometry_drift: tuple = (0.0, 0.0)
     plant_step: float = 0.005
     version: int = 1
 
@@ -95,6 +121,26 @@ class RunDescriptor:
         """The plant model; ``nominal`` drops the time-varying uncertainty (the controller's view)."""
         params = {k: v for k, v in self.plant.items() if k != "model"}
         return make_model(self.plant["model"], {**params, "uncertain": self.uncertainty and not nominal})
+
+    def sensor(self) -> Sensor:
+        """What the twin's sensors report of its state (hil.patrolbot), seeded with the run's seed."""
+        return Sensor(self.sensing, self.sensor_noise, self.seed, self.sip_period, self.odometry_drift)
+
+    def trigger(self) -> TriggerForm:
+        """The form of this run's triggers (hil.regularisation)."""
+        return TriggerForm(self.trigger_form, self.trigger_margin, self.dt, self.dynamic_theta, self.dynamic_rate)
+
+    @property
+    def arcos_actuation(self) -> bool:
+        """Commands go to the robot as ARCOS takes them: VEL/RVEL units, acceleration profile."""
+        return self.sensing == "arcos" and self.plant["model"] == "velocity"
+
+    @property
+    def leakage(self) -> float:
+        """sigma of the adaptive laws' leakage in force (``sigma_modification``)."""
+        if self.sigma_modification == "auto":
+            return 0.0 if self.trigger_form == "thesis" else SIGMA_MODIFICATION
+        return float(self.sigma_modification)
 
     def netem(self, direction: str) -> Spec:
         """The effective netem spec of direction ``sc`` or ``ca``: netem_x, with delay_x as its delay."""
@@ -155,7 +201,10 @@ class RunDescriptor:
     def validate(self) -> None:
         """Check every field; raise ConfigError with the key and value at the first bad one."""
         for f in dataclasses.fields(self):
-            _like(f.name, getattr(self, f.name), _field_default(f))
+            if f.name not in _AUTO:
+                _like(f.name, getattr(self, f.name), _field_default(f))
+        if self.sigma_modification != "auto":
+            _number("sigma_modification", self.sigma_modification, lo=0.0, closed=True, what='"auto" or a number')
         _choice("mode", self.mode, MODES)
         _choice("compensation", self.compensation, COMPENSATIONS)
         _choice("sensor_trigger", self.sensor_trigger, SENSOR_TRIGGERS)
@@ -168,6 +217,8 @@ class RunDescriptor:
         if self.T < self.dt or abs(self.T / self.dt - round(self.T / self.dt)) > 1e-9:
             raise ConfigError(f"T={self.T!r} must be a whole number of sampling periods dt={self.dt!r}")
         _number("plant_step", self.plant_step, lo=0.0)
+        validate_sensing(self.sensing, self.sensor_noise, self.sip_period, self.odometry_drift)
+        validate_trigger(self.trigger_form, self.trigger_margin, self.dynamic_theta, self.dynamic_rate, self.dt)
         if self.version < 1:
             raise ConfigError(f"version={self.version!r} must be at least 1")
         if self.mode != "tt":
@@ -216,8 +267,8 @@ class RunDescriptor:
                 _number(f"gains.{name}", x, lo=0.0, closed=name.startswith("gamma"), index=i)
         _number("gains.kappa1", self.gain("kappa1"), lo=0.0, closed=True)
         _number("gains.lipschitz", self.gain("lipschitz"), lo=0.0, closed=True)
-        for i, x in enumerate(self.sensor_noise):
-            _number("sensor_noise", x, lo=0.0, closed=True, index=i)
+        for i, x in enumerate(self.accel):
+            _number("accel", x, lo=0.0, index=i)
         lo, hi = self.projection
         _number("projection", lo, lo=0.0, index=0)
         _number("projection", hi, lo=1.0, closed=True, index=1)
@@ -244,7 +295,31 @@ class RunDescriptor:
 
 
 _POSITIVE = {"m", "r", "b", "I", "u_max", "v_max", "w_max", "radius", "a", "speed"}
-_TUPLES = {"initial_pose", "projection", "sensor_noise"}
+_TUPLES = {"initial_pose", "projection", "sensor_noise", "accel", "odometry_drift"}
+_AUTO = ("trigger_margin", "sigma_modification")  # "auto" or a number
+
+
+def validate_sensing(sensing: Any, noise: Any, sip_period: Any, drift: Any) -> None:
+    """The sensing keys of a run (robot or fleet); ConfigError names the offending one."""
+    _choice("sensing", sensing, SENSINGS)
+    for name, value, size in (("sensor_noise", noise, 5), ("odometry_drift", drift, 2)):
+        if not isinstance(value, (list, tuple)) or len(value) != size:
+            raise ConfigError(f"{name} must be a list of {size} numbers, got {value!r}")
+        for i, x in enumerate(value):
+            _number(name, x, lo=0.0, closed=True, index=i)
+    _number("sip_period", sip_period, lo=0.0)
+
+
+def validate_trigger(form: Any, margin: Any, theta: Any, rate: Any, dt: float) -> None:
+    """The trigger-form keys of a run (robot, fleet or benchmark); ConfigError names the offending one."""
+    _choice("trigger_form", form, TRIGGER_FORMS)
+    if margin != "auto":
+        _number("trigger_margin", margin, lo=0.0, closed=True, what='"auto" or a number')
+    _number("dynamic_theta", theta, lo=0.0)
+    _number("dynamic_rate", rate, lo=0.0, closed=True)
+    if dt * (rate + 1.0 / theta) > 1.0:
+        raise ConfigError(f"dynamic_rate={rate!r}, dynamic_theta={theta!r}: dt (rate + 1/theta) must be at most 1"
+                          f" (dt={dt!r}), or the dynamic variable could turn negative between samples")
 
 
 def default_gains(plant: str) -> dict:
@@ -262,10 +337,10 @@ def _choice(name: str, value: Any, allowed: tuple) -> None:
 
 
 def _number(name: str, value: Any, lo: float | None = None, hi: float | None = None, closed: bool = False,
-            finite_only: bool = False, index: int | None = None) -> None:
+            finite_only: bool = False, index: int | None = None, what: str = "a finite number") -> None:
     where = f"{name}[{index}]" if index is not None else name
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ConfigError(f"{where} must be a finite number, got {value!r}")
+        raise ConfigError(f"{where} must be {what}, got {value!r}")
     if finite_only:
         return
     if hi is not None and not lo < value < hi:

@@ -53,6 +53,11 @@ def iet_stats(steps: Sequence[int], dt: float) -> tuple[float | None, float | No
     return min(iet), sum(iet) / len(iet), max(iet)
 
 
+def consecutive(steps: Sequence[int]) -> int:
+    """Events one sample after the previous event (steps given as indices)."""
+    return sum(1 for a, b in zip(steps, steps[1:]) if b - a == 1)
+
+
 def event_steps(mode: str, sensor_sent: Sequence[int], actuator_sent: Sequence[int]) -> Sequence[int]:
     """The events whose inter-event times a run reports: sensor transmissions in sc, actuator otherwise."""
     return sensor_sent if mode == "sc" else actuator_sent
@@ -82,10 +87,14 @@ def run_figures(desc, robot: dict, controller: dict, netem: dict, phases: dict |
     if len(robot["phases"]) != len(controller["phases"]):
         raise ValueError(f"the agents report {len(robot['phases'])} and {len(controller['phases'])} phases")
     figures["phases"] = out
+    # the margin of the side whose trigger makes the events, and the controller's estimates
+    figures["margin_held_back"] = (robot if desc.mode == "sc" else controller).get("margin_held_back")
+    figures["estimates"] = controller.get("estimates", [])
     if len(out) > 1:  # the run's events are each phase's scheme's events
         events = [k for rp, cp, p in zip(robot["phases"], controller["phases"], out)
                   for k in event_steps(p["mode"], rp["sent"], cp["sent"])]
         figures["iet_min"], figures["iet_mean"], figures["iet_max"] = iet_stats(events, desc.dt)
+        figures["consecutive_events"] = consecutive(events)
         counts = [p["j_positive_steps"] for p in out if p["j_positive_steps"] is not None]
         figures["j_positive_steps"] = sum(counts) if counts else None
     return figures
@@ -94,7 +103,8 @@ def run_figures(desc, robot: dict, controller: dict, netem: dict, phases: dict |
 def _figures(desc, T: float, robot: dict, controller: dict, netem: dict) -> dict:
     """The figures of T seconds of a run under configuration ``desc``."""
     dt = desc.dt
-    iet_min, iet_mean, iet_max = iet_stats(event_steps(desc.mode, robot["sent"], controller["sent"]), dt)
+    events = event_steps(desc.mode, robot["sent"], controller["sent"])
+    iet_min, iet_mean, iet_max = iet_stats(events, dt)
     usage_s = usage_pct(robot["tx_sensor"], dt, T)
     usage_a = usage_pct(controller["tx_actuator"], dt, T)
     usage_c = usage_pct(controller["control_updates"], dt, T)
@@ -102,6 +112,8 @@ def _figures(desc, T: float, robot: dict, controller: dict, netem: dict) -> dict
         "scenario": desc.scenario, "label": desc.label, "mode": desc.mode,
         "zeta": None if desc.mode == "tt" else desc.zeta, "uncertainty": desc.uncertainty,
         "compensation": desc.compensation, "sensor_trigger": desc.sensor_trigger, "clock": desc.clock,
+        "sensing": desc.sensing, "trigger_form": desc.trigger_form, "trigger_margin": desc.trigger_margin,
+        "sigma_modification": desc.leakage,
         "T": T, "dt": dt, "seed": desc.seed,
         "delay_sc": desc.nominal_delay("sc"), "delay_ca": desc.nominal_delay("ca"),
         "control_updates": controller["control_updates"], "tx_sensor": robot["tx_sensor"],
@@ -111,7 +123,7 @@ def _figures(desc, T: float, robot: dict, controller: dict, netem: dict) -> dict
         "saving_total_pct": saving_total_pct(usage_c, usage_s, usage_a),
         **{k: robot[k] for k in ("ise", "max_err_first_half", "max_err_second_half",
                                  "max_heading_err_first_half", "max_heading_err_second_half", "l2_u")},
-        "iet_min": iet_min, "iet_mean": iet_mean, "iet_max": iet_max,
+        "iet_min": iet_min, "iet_mean": iet_mean, "iet_max": iet_max, "consecutive_events": consecutive(events),
         "j_positive_steps": controller["j_positive_steps"] if desc.mode != "sc" else None,
         "projection_steps": controller["projection_steps"],
         "clamped_commands": robot["clamped"], "resent_states": robot["resent"], "dropped_commands": robot["dropped"],

@@ -23,8 +23,8 @@ GENERIC = [("control_updates", ""), ("tx_sensor", ""), ("tx_actuator", ""), ("us
 PHASES = [("version", ""), ("start_s", ""), ("end_s", ""), ("mode", ""), ("zeta", ""), ("compensation", ""),
           ("delay_sc", ""), ("delay_ca", ""), ("tx_sensor", ""), ("tx_actuator", ""), ("usage_sensor_pct", ""),
           ("usage_actuator_pct", ""), ("max_err_second_half", "")]
-EVENTS = [("iet_min", ""), ("iet_mean", ""), ("iet_max", ""), ("j_positive_steps", ""),
-          ("projection_steps", ""), ("clamped_commands", ""), ("netem_lost", "")]
+EVENTS = [("trigger_form", ""), ("iet_min", ""), ("iet_mean", ""), ("iet_max", ""), ("consecutive_events", ""),
+          ("j_positive_steps", ""), ("projection_steps", ""), ("clamped_commands", ""), ("netem_lost", "")]
 
 
 def _value(fig: dict, key: str):
@@ -71,7 +71,8 @@ def table(scenario: Scenario, figures: list[dict]) -> str:
     title = f"{scenario.name}: {scenario.title}"
     source = f"({scenario.source})" if scenario.source else ""
     note = ("Delays and losses are emulated per message (netem at the receiver), not per packet. "
-            "iet: inter-event times [s]; j_positive_steps: control updates at which the error-free part "
+            "iet: inter-event times [s]; consecutive_events: events one sample after the previous one; "
+            "j_positive_steps: control updates at which the error-free part "
             "of J was already > 0; projection_steps: updates at which the projection kept G-hat in its box; "
             "netem_lost: messages netem dropped, robot-to-controller/controller-to-robot.")
     parts = [title, source, "", _grid(head, rows), "", _grid([["run"] + [k for k, _ in EVENTS]], events)]

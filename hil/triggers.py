@@ -7,6 +7,9 @@
 - ``StateErrorTrigger``: the sensor-to-controller conditions as printed: e = state(t) - state(t_k)
   with (4.43) and (4.52) for the torque robot, (5.74) and (5.80) for the velocity robot.
 
+Each condition takes the run's form (hil.regularisation): ``thesis`` as printed, or a noise-robust
+``space`` or ``dynamic`` form with a margin.
+
 Matrix norms are spectral norms (for the diagonal gains, the largest entry); vector norms are
 Euclidean.
 """
@@ -19,6 +22,7 @@ from typing import Callable, NamedTuple, Sequence
 
 from hil.control.backstepping import LawOutput, error_form, wrap
 from hil.references import RefSample
+from hil.regularisation import TriggerForm, TriggerRule
 
 Vec = tuple[float, ...]
 
@@ -36,28 +40,40 @@ class LyapunovDecision(NamedTuple):
     j0: float
 
 
-@dataclass(frozen=True)
+@dataclass
 class LyapunovTrigger:
     """J(e, Z1, Z2) = |e|^2 - 2 zeta (Z1^T C1 Z1 + Z2^T C2 Z2) + |Z2^T G-hat|^2   (4.32) / (5.35).
 
     (4.32) is printed with the norm squared twice; the form of (4.31) and (5.35) is used.
     ``j0`` is positive when the scheme would fire whatever the error (counted as j_positive_steps).
+    The decision is the form's (``form``) on J, with the law's output u as the noise band's signal.
 
     Parameters
     ----------
     zeta : trigger parameter in (0, 1)
     c1, c2 : diagonals of C1, C2 [1/s]
+    form : the run's trigger form (default: as printed)
     """
 
     zeta: float
     c1: Vec
     c2: Vec
+    form: TriggerForm = TriggerForm()
+    rule: TriggerRule = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self.rule = self.form.rule(2)
 
     def evaluate(self, e: Sequence[float], out: LawOutput) -> LyapunovDecision:
-        """Decide for the measurement error e = u - u^ET and the law's current output."""
+        """Decide for the measurement error e = u - u^ET [input units] and the law's current output."""
         j0 = out.z2g[0] ** 2 + out.z2g[1] ** 2 - 2.0 * self.zeta * error_form(out.err, self.c1, self.c2)
         j = e[0] ** 2 + e[1] ** 2 + j0
-        return LyapunovDecision(j > 0.0, j, j0)
+        self.rule.take(out.u)
+        return LyapunovDecision(self.rule.fires(j, j0, e), j, j0)
+
+    def sent(self) -> None:
+        """The command was sent: u^ET = u from now on."""
+        self.rule.sent()
 
 
 class Estimates(NamedTuple):
@@ -93,17 +109,42 @@ class SensorTrigger:
     zeta : trigger parameter in (0, 1)
     c1, c2 : diagonals of C1 [1/s], C2 [1/s] (from the channel configuration)
     lipschitz : L of (4.52) / (5.80), the Lipschitz constant of phi [1/(m/s)]
+    form : the run's trigger form, applied to the position and to the velocity condition alike
+
+    Each condition |e| <= bound is decided as J = |e| - bound > 0 in the form. With an automatic
+    margin each condition's signal (the position part, the velocity part) is taken as the short
+    mean the noise band gives (``TriggerRule.take``): errors and held values are of means.
     """
 
     zeta: float
     c1: Vec
     c2: Vec
     lipschitz: float = 1.0
+    form: TriggerForm = TriggerForm()
     _held: tuple | None = field(default=None, init=False, repr=False)
+    rules: tuple[TriggerRule, TriggerRule] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self.rules = (self.form.rule(3), self.form.rule(2))
 
     def reset(self) -> None:
         """Forget the held event: the next sample is an event."""
         self._held = None
+
+    def _take(self, signals: tuple[Vec, Vec]) -> tuple[Vec, Vec]:
+        """The two conditions' signals of this sample, as their rules decide on them."""
+        return self.rules[0].take(signals[0]), self.rules[1].take(signals[1])
+
+    def _decide(self, errors: tuple[Vec, Vec] | None, bounds) -> bool:
+        """With a held event (``errors`` given), fire iff either condition fires (``bounds()``
+        gives their thresholds); without, an event. On an event both conditions restart."""
+        if errors is not None:
+            fired = [rule.fires(norm(e) - b, -b, e) for rule, e, b in zip(self.rules, errors, bounds())]
+            if not any(fired):
+                return False
+        for rule in self.rules:
+            rule.sent()
+        return True
 
     @staticmethod
     def errors(q: Sequence[float], nu: Sequence[float], ref: RefSample, est: Estimates) -> SensorErrors:
@@ -130,13 +171,19 @@ class TrackingErrorHoldTrigger(SensorTrigger):
               u: Sequence[float]) -> bool:
         """Evaluate at the current sample; on an event, hold its error variables."""
         err = self.errors(q, nu, ref, est)
+        z1, z2 = self._take((err.z1, err.z2))
+        err = err._replace(z1=z1, z2=z2)
+        errors = None
         if self._held is not None:
             z1k, z2k = self._held
-            e1 = (err.z1[0] - z1k[0], err.z1[1] - z1k[1], wrap(err.z1[2] - z1k[2]))
-            e2 = (err.z2[0] - z2k[0], err.z2[1] - z2k[1])
-            if norm(e1) <= self.position_bound(err) and norm(e2) <= self.velocity_bound(err, est):
-                return False
-        self._held = (err.z1, err.z2)
+            errors = ((z1[0] - z1k[0], z1[1] - z1k[1], wrap(z1[2] - z1k[2])), (z2[0] - z2k[0], z2[1] - z2k[1]))
+
+        def bounds():
+            return self.position_bound(err), self.velocity_bound(err, est)
+
+        if not self._decide(errors, bounds):
+            return False
+        self._held = (z1, z2)
         return True
 
 
@@ -157,14 +204,19 @@ class StateErrorTrigger(SensorTrigger):
               u: Sequence[float]) -> bool:
         """Evaluate at the current sample; on an event, hold the sampled state."""
         err = self.errors(q, nu, ref, est)
+        qs, nus = self._take((q, nu))
+        errors, nuk = None, None
         if self._held is not None:
             qk, nuk = self._held
-            eq = (q[0] - qk[0], q[1] - qk[1], wrap(q[2] - qk[2]))
-            enu = (nu[0] - nuk[0], nu[1] - nuk[1])
-            bound = self.gamma_bound(err, est, nu, nuk, u) if self.torque else self.velocity_bound(err, est)
-            if norm(eq) <= self.position_bound(err) and norm(enu) <= bound:
-                return False
-        self._held = (tuple(q), tuple(nu))
+            errors = ((qs[0] - qk[0], qs[1] - qk[1], wrap(qs[2] - qk[2])), (nus[0] - nuk[0], nus[1] - nuk[1]))
+
+        def bounds():
+            velocity = self.gamma_bound(err, est, nu, nuk, u) if self.torque else self.velocity_bound(err, est)
+            return self.position_bound(err), velocity
+
+        if not self._decide(errors, bounds):
+            return False
+        self._held = (qs, nus)
         return True
 
     def gamma_bound(self, err: SensorErrors, est: Estimates, nu: Sequence[float], nuk: Sequence[float],

@@ -36,7 +36,8 @@ from robot_agent.smart_sensor import SmartSensor
 
 @dataclass
 class RobotTrace:
-    """What the robot side saw, one entry per sample: time [s], pose, reference pose, applied input."""
+    """What the robot side saw, one entry per sample: time [s], the robot's true pose (its
+    measurement where the robot does not know it), reference pose, applied input."""
 
     t: list = field(default_factory=list)
     q: list = field(default_factory=list)
@@ -69,6 +70,7 @@ class RobotAgent:
         self.transport = transport
         self.state_key, self.cmd_key = keys.state(robot_id), keys.cmd(robot_id)
         self.sensor = SmartSensor(desc) if desc.mode == "sc" else None
+        self._held_back = 0.0  # the largest error the margins of earlier versions' sensors held back
         self.reference = make_reference(desc.reference, desc.initial_pose)
         self.held: CommandMsg | None = None
         self.u: tuple[float, float] = (0.0, 0.0)  # the input held at the robot, clamped
@@ -90,6 +92,7 @@ class RobotAgent:
 
     def reconfigure(self, desc: RunDescriptor, k: int) -> None:
         """Take version ``desc.version`` of the channel configuration from step k on (a new phase)."""
+        self._held_back = max(self._held_back, self._sensor_held_back())
         self.desc = desc
         self.sensor = SmartSensor(desc) if desc.mode == "sc" else None
         self.awaiting = None
@@ -111,8 +114,9 @@ class RobotAgent:
         """Phase 1 of step k: sample, and publish the state if this sample is to be sent."""
         t = k * self.desc.dt
         q, nu = self.adapter.read()
+        truth = self.adapter.truth()
         self.trace.t.append(t)
-        self.trace.q.append(q)
+        self.trace.q.append(truth[0] if truth else q)
         ref = self.reference.sample(t)
         self.trace.q_ref.append(ref.q)
         # while halted the robot's input is zero, whatever the last command said
@@ -179,7 +183,11 @@ class RobotAgent:
         phases = [{"version": v, "start_step": start, "end_step": end,
                    **self._figures(start, end, {k: _minus(later[k], c[k]) for k in c})}
                   for (v, start, c), end, later in zip(self._phases, ends, [p[2] for p in self._phases[1:]] + [last])]
-        return {**self._figures(0, self.desc.steps, last), "phases": phases}
+        return {**self._figures(0, self.desc.steps, last), "phases": phases,
+                "margin_held_back": max(self._held_back, self._sensor_held_back())}
+
+    def _sensor_held_back(self) -> float:
+        return max((r.held_back for r in self.sensor.trigger.rules), default=0.0) if self.sensor else 0.0
 
     def _figures(self, a: int, b: int, counters: dict) -> dict:
         """Figures over steps a .. b - 1, with the given counters."""

@@ -19,11 +19,13 @@ class SmartSensor:
     """Decides, at each sample, whether to send it (``sc`` mode).
 
     ``sensor_trigger = "hold"``: tracking-error hold with (4.43) and (5.80);
-    ``"literal"``: state error with (4.43)+(4.52) (torque robot) or (5.74)+(5.80) (velocity robot).
+    ``"literal"``: state error with (4.43)+(4.52) (torque robot) or (5.74)+(5.80) (velocity robot);
+    either in the run's trigger form (``trigger_form``, ``trigger_margin``), whose automatic margin
+    comes from the noise of the samples this sensor itself takes.
     """
 
     def __init__(self, desc: RunDescriptor):
-        args = (desc.zeta, tuple(desc.gain("c1")), tuple(desc.gain("c2")), desc.gain("lipschitz"))
+        args = (desc.zeta, tuple(desc.gain("c1")), tuple(desc.gain("c2")), desc.gain("lipschitz"), desc.trigger())
         if desc.sensor_trigger == "hold":
             self.trigger = TrackingErrorHoldTrigger(*args)
         else:

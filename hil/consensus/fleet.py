@@ -26,7 +26,9 @@ from hil import metrics
 from hil.consensus.graph import LeaderFollowerGraph
 from hil.consensus.law import AgentState, ConsensusController, agent_state, virtual_reference
 from hil.models import TorqueRobot, rk4
+from hil.patrolbot import Sensor
 from hil.references import Circle, RefSample
+from hil.regularisation import TriggerForm
 from hil.strict_feedback.loop import delay_steps
 from netem.channel import Channel
 
@@ -62,7 +64,11 @@ class FleetRun:
         extrapolated tau ahead; docs/consensus.md) or "none"
     T, dt : run length and sampling period [s]
     netem : impairments of every link, as tc netem writes them
-    seed : seed of the links' random streams
+    seed : seed of the links' random streams (and of each follower's sensor noise)
+    sensing, sensor_noise, sip_period, odometry_drift : what each follower's sensors report of its
+        state (hil.patrolbot.Sensor; ``arcos`` quantises and holds the measurements: the torque
+        commands stay as they are)
+    trigger : the form of every follower's trigger (6.22) (hil.regularisation)
     """
 
     scenario: str
@@ -83,10 +89,21 @@ class FleetRun:
     dt: float
     netem: str = ""
     seed: int = 0
+    sensing: str = "ideal"
+    sensor_noise: Vec = (0.0,) * 5
+    sip_period: float = 0.1
+    odometry_drift: Vec = (0.0, 0.0)
+    trigger: TriggerForm = TriggerForm()
 
     @property
     def steps(self) -> int:
         return int(round(self.T / self.dt))
+
+    def sensor(self, i: int) -> Sensor:
+        """Follower i's sensors, seeded from the run's seed and the follower."""
+        digest = hashlib.sha256(f"{self.seed}:sensor:{follower_id(i)}".encode()).digest()
+        return Sensor(self.sensing, self.sensor_noise, int.from_bytes(digest[:8], "big"), self.sip_period,
+                      self.odometry_drift)
 
     def link_channel(self, sender: str, receiver: str) -> Channel:
         """The emulation of the link sender -> receiver, seeded from the run's seed and the link."""
@@ -117,7 +134,10 @@ class Follower:
         run = self.run
         self.x = (*run.poses[self.index], 0.0, 0.0)
         self.controller = ConsensusController(run.graph, self.index, run.robot, run.c1, run.c2, run.kappa1, run.zeta,
-                                              run.displacements, run.compensation == "eta", run.mode == "tt")
+                                              run.displacements, run.compensation == "eta", run.mode == "tt",
+                                              run.trigger)
+        self.sensor = run.sensor(self.index)
+        self.seen: Vec = self.x  # the state as the follower's sensors report it at this step
         self._delay = delay_steps(run.tau, run.dt)
         self._line: deque = deque()  # (step at which it reaches the plant, command)
         self._applied: Vec = (0.0, 0.0)  # u^ET(t - tau): what the plant has
@@ -136,10 +156,13 @@ class Follower:
                 self.receive(sender, msg)
 
     def state(self, k: int) -> AgentState:
-        """What this follower publishes at step k: its acceleration under the input its plant has
-        over the step (the command landing at k included, when it was sent before step k)."""
+        """What this follower publishes at step k, from its measured state: its acceleration under
+        the input its plant has over the step (the command landing at k included, when it was sent
+        before step k). Called once per step, first: it takes the step's measurement."""
         self._land(k)
-        return agent_state(self.run.robot, self.x, self._applied)
+        q, nu = self.sensor.read(self.x)
+        self.seen = (*q, *nu)
+        return agent_state(self.run.robot, self.seen, self._applied)
 
     def _land(self, k: int) -> None:
         """The commands due at the plant by step k reach it (clipped to its limits)."""
@@ -155,8 +178,8 @@ class Follower:
 
     def predicted(self, k: int) -> Vec:
         """The state the plant will have when a command sent now reaches it, tau later: the known
-        model run forward from the current state with the commands already on their way."""
-        x, u = self.x, self._applied
+        model run forward from the measured state with the commands already on their way."""
+        x, u = self.seen, self._applied
         line = iter(self._line)
         landing = next(line, None)
         for m in range(self._delay):
@@ -191,7 +214,7 @@ class Follower:
         leader = self.held.get(LEADER)
         ready = len(states) == len(run.graph.neighbours(self.index)) and (leader or not run.graph.B[self.index])
         if ready:
-            x = self.predicted(k) if run.compensation == "predictor" else self.x
+            x = self.predicted(k) if run.compensation == "predictor" else self.seen
             ref = virtual_reference(run.graph, self.index, x[2], states, leader.state if leader else None,
                                     run.displacements)
             if run.compensation == "predictor":
@@ -205,9 +228,24 @@ class Follower:
             self.trace.z1.append((k * run.dt, c.consensus_error(out)))
         self._land(k)
         # (6.5) with what reaches the plant: the command sent now and the one of tau ago, both clipped
-        c.advance(run.dt, self.x[2], self._applied, limited(c.u_et, run.robot.limits()))
+        c.advance(run.dt, self.seen[2], self._applied, limited(c.u_et, run.robot.limits()))
         self.trace.record(k * run.dt, self.x, self._applied)
-        self.x = rk4(run.robot.rhs, k * run.dt, self.x, self._applied, run.dt)
+        self._integrate(k * run.dt)
+
+    def _integrate(self, t0: float) -> None:
+        """The plant over [t0, t0 + dt] under the applied input, split at the sensors' SIPs (taken then)."""
+        rhs, u, dt = self.run.robot.rhs, self._applied, self.run.dt
+        t, end, at_end = t0, t0 + dt, False
+        for sip in self.sensor.sip_times(t0, end):
+            if sip < end - 1e-9:
+                self.x = rk4(rhs, t, self.x, u, sip - t)
+                t = sip
+                self.sensor.capture(self.x)
+            else:
+                at_end = True
+        self.x = rk4(rhs, t, self.x, u, dt if t == t0 else end - t)
+        if at_end:
+            self.sensor.capture(self.x)
 
     def figures(self, leader: Sequence[Vec]) -> tuple[dict, list[dict]]:
         """This follower's figures (an entry of ``agents``) and its in-links' (of ``links``), given
@@ -221,7 +259,7 @@ class Follower:
             "id": follower_id(i), "leader_linked": bool(run.graph.B[i]),
             "neighbours": [follower_id(j) for j in run.graph.neighbours(i)], "events": len(tr.events),
             "bandwidth_usage_pct": metrics.usage_pct(len(tr.events), run.dt, run.T),
-            "iet_mean": iet_mean, "iet_max": iet_max,
+            "iet_mean": iet_mean, "iet_max": iet_max, "consecutive_events": metrics.consecutive(tr.events),
             "final_error": place_error(run, i, self.x, run.leader.sample(end * run.dt).q),
             "max_err_second_half": second, "l2_u": metrics.l2_norm(tr.u), "clamped_commands": tr.clamped,
             "j_positive_steps": tr.j_positive,
@@ -315,6 +353,8 @@ def figures(run: FleetRun, agents: list[dict], links: list[dict]) -> dict:
     return {"scenario": run.scenario, "label": run.label, "mode": run.mode,
             "zeta": run.zeta if run.mode != "tt" else None, "compensation": run.compensation, "tau": run.tau,
             "T": run.T, "dt": run.dt, "seed": run.seed, "netem": run.netem, "followers": run.graph.size,
+            "sensing": run.sensing, "sensor_noise": list(run.sensor_noise), "trigger_form": run.trigger.name,
+            "trigger_margin": run.trigger.margin,
             "diverged": bool(stops), "diverged_at_s": min(stops) if stops else None,
             "agents": agents, "links": links,
             "dropped_messages": {}}  # malformed or foreign states, by reason (over Zenoh: hil.consensus.process)

@@ -35,6 +35,7 @@ from hil.consensus.graph import LeaderFollowerGraph
 from hil.control.backstepping import AdaptiveBackstepping, Gains, LawOutput, wrap
 from hil.models import TorqueRobot
 from hil.references import RefSample
+from hil.regularisation import TriggerForm
 from hil.triggers import LyapunovDecision, LyapunovTrigger
 
 Vec = tuple[float, ...]
@@ -89,6 +90,7 @@ class ConsensusController:
     zeta : the trigger parameter of (6.22), in (0, 1)
     displacements : Delta_j of (6.8) for every follower [m, m, rad]; zeros for consensus (6.7)
     time_triggered : send every dt (the time-triggered baseline)
+    form : the trigger's form (hil.regularisation; default: (6.22) as printed)
     """
 
     graph: LeaderFollowerGraph
@@ -101,6 +103,7 @@ class ConsensusController:
     displacements: Sequence[Vec]
     compensate: bool = True
     time_triggered: bool = False
+    form: TriggerForm = TriggerForm()
     u_et: Vec = (0.0, 0.0)
     sent: bool = field(default=False, init=False)
 
@@ -110,7 +113,7 @@ class ConsensusController:
         w = self.graph.weight(self.index)
         self._coupling = float(w * w)
         # Z_i1 = w Z1_tracking, so Z_i1^T C1 Z_i1 is the tracking form with w^2 C1
-        self._trigger = LyapunovTrigger(self.zeta, tuple(w * w * c for c in self.c1), self.c2)
+        self._trigger = LyapunovTrigger(self.zeta, tuple(w * w * c for c in self.c1), self.c2, self.form)
         self.compensator = AuxiliaryCompensator(self.kappa1) if self.compensate else None
 
     def decide(self, x: Sequence[float], ref: RefSample) -> tuple[LawOutput, LyapunovDecision, bool]:
@@ -126,6 +129,7 @@ class ConsensusController:
         send = decision.fire or not self.sent or self.time_triggered
         if send:
             self.u_et, self.sent = out.u, True
+            self._trigger.sent()
         return out, decision, send
 
     def advance(self, dt: float, heading: float, u_delayed: Sequence[float], u_now: Sequence[float]) -> None:

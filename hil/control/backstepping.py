@@ -7,14 +7,16 @@ One law serves both robot models, written on their common linear-in-parameters s
     alpha1 = -S^T (C1 Z1 - q_r-dot - kappa1 eta1)               (4.21) / (5.21)
     Z2 = nu - alpha1 + eta2                                      (4.17) / (5.16)
     u = -G-hat^-1 (C2 Z2 - alpha1-dot + S^T Z1 + phi Theta-hat - h-hat)   (4.28) / (5.26)
-    Theta-hat-dot = Gamma1 phi^T Z2,  P-hat-dot = Gamma2 Y(u_d)^T Z2      (4.30) / (5.29)
+    Theta-hat-dot = Gamma1 (phi^T Z2 - sigma (Theta-hat - Theta0))         (4.30) / (5.29)
+    P-hat-dot     = Gamma2 (Y(u_d)^T Z2 - sigma (P-hat - P0))
 
 with eta = 0 without the auxiliary compensation system (5.14), and u_d the command the plant
 receives now (u^ET(t - tau)). Evaluated on event-held or predicted states and without the
 alpha1-dot feed-forward it is the sensor-side law (4.41, 4.48, 4.50) / (5.72, 5.78).
 Departures from the printed equations (wrapped heading error, the adaptive laws written as
 derivatives of the estimates, the sign of phi Theta-hat in (4.48)/(5.78), the projection of
-G-hat) are listed in docs/errata.md.
+G-hat, the sigma-modification toward the nominal Theta0, P0, zero unless a robust trigger form is
+chosen) are listed in docs/errata.md.
 """
 
 from __future__ import annotations
@@ -128,6 +130,9 @@ class AdaptiveBackstepping:
     adaptive : integrate the adaptive laws; false for known parameters (section 5.4)
     box : the projection keeps each entry of G-hat within [box[0], box[1]] times its nominal
         value, with the nominal sign, so G-hat stays invertible (docs/errata.md)
+    leakage : sigma of the sigma-modification: each estimate also decays toward its initial
+        (nominal) value at the rate Gamma_i sigma [1/s] (Ioannou and Sun, Robust Adaptive Control,
+        1996, chapter 8, "leakage"; docs/robust-triggering.md); 0: the laws as printed
     """
 
     model: RobotModel
@@ -137,9 +142,11 @@ class AdaptiveBackstepping:
     feedforward: bool = True
     adaptive: bool = True
     box: tuple[float, float] = (0.5, 2.0)
+    leakage: float = 0.0
     projection_steps: int = field(default=0, init=False)
 
     def __post_init__(self) -> None:
+        self._theta_nominal = tuple(self.theta_hat)
         self._p_nominal = tuple(self.p_hat)
 
     def g_hat(self) -> tuple[float, float, float, float]:
@@ -177,7 +184,8 @@ class AdaptiveBackstepping:
         return LawOutput(u, err, z2g)
 
     def adapt(self, out: LawOutput, nu: Sequence[float], u_plant: Sequence[float], dt: float) -> None:
-        """Integrate the adaptive laws over dt [s] (forward Euler) with Z2 and phi held.
+        """Integrate the adaptive laws over dt [s] (forward Euler) with Z2 and phi held; the
+        leakage, if any, as its exact decay over dt (stable for intervals of any length).
 
         ``u_plant`` is the command the plant receives over the interval, u^ET(t - tau).
         """
@@ -191,6 +199,10 @@ class AdaptiveBackstepping:
         )
         y0, y1 = self.model.regressor(u_plant)
         p = [ph + dt * k * (a * z2[0] + b * z2[1]) for ph, k, a, b in zip(self.p_hat, g2, y0, y1)]
+        if self.leakage:
+            self.theta_hat = tuple(t0 + math.exp(-k * self.leakage * dt) * (t - t0)
+                                   for t, t0, k in zip(self.theta_hat, self._theta_nominal, g1))
+            p = [p0 + math.exp(-k * self.leakage * dt) * (x - p0) for x, p0, k in zip(p, self._p_nominal, g2)]
         if self._project(p):
             self.projection_steps += 1
         self.p_hat = tuple(p)

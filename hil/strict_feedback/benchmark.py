@@ -17,7 +17,8 @@ from typing import Any, Iterable
 import numpy as np
 
 from hil import metrics
-from hil.descriptor import ConfigError, _suggest
+from hil.descriptor import ConfigError, _suggest, validate_trigger
+from hil.regularisation import TriggerForm
 from hil.scenarios import parts, thesis_figures
 from hil.strict_feedback.etac import BacksteppingETAC
 from hil.strict_feedback.etsmc import SlidingModeScheme
@@ -29,8 +30,9 @@ from hil.strict_feedback.xing import XingScheme
 
 KIND = "strict-feedback"
 HEADER_KEYS = {"name", "title", "source", "table", "kind", "defaults", "runs"}
+TRIGGER = {"trigger_form": "thesis", "trigger_margin": "auto", "dynamic_theta": 2.0, "dynamic_rate": 2.0}
 RUN_KEYS = {"label", "plant", "scheme", "T", "dt", "x0", "tau", "zeta", "compensation", "uncertainty",
-            "sensor_trigger", "correction", "gains", "thesis"}
+            "sensor_trigger", "correction", "gains", "thesis", "sensor_noise", "seed", *TRIGGER}
 THESIS_KEYS = {"events", "stabilization_error", "iet_min", "iet_max", "iet_mean"}
 # per plant: its schemes, compensations and gains (defaults from sections 2.4, 3.4 and Appendix A.1)
 PLANTS: dict[str, dict[str, Any]] = {
@@ -75,6 +77,9 @@ class BenchmarkRun:
     sensor_trigger: str
     correction: str
     gains: dict = field(hash=False)
+    trigger: TriggerForm = TriggerForm()
+    sensor_noise: tuple = ()  # standard deviation of the measurement noise on each state (none: exact)
+    seed: int = 0
 
     @property
     def mode(self) -> str:
@@ -136,7 +141,8 @@ def load(origin: str, data: dict, overrides: Iterable[tuple[str, Any]] = (), zet
             one = dict(merged, zeta=zeta) if zeta is not None else merged
             where = f"{origin}: run {i + 1} ({merged.get('label', merged.get('scheme'))})"
             runs.append(_run(name, one, where))
-            thesis.append({} if overrides or zeta is not None else thesis_figures(figures, THESIS_KEYS, f"{where}: "))
+            changed = any(key != "seed" for key, _ in overrides) or zeta is not None
+            thesis.append({} if changed else thesis_figures(figures, THESIS_KEYS, f"{where}: "))
     return Benchmark(name, str(data.get("title", name)), str(data.get("source", "")), str(data.get("table", "")),
                      runs, thesis)
 
@@ -189,6 +195,18 @@ def _run(name: str, run: dict, where: str) -> BenchmarkRun:
     correction = _choice(where, "correction", run.get("correction", "exponential"), CORRECTIONS)
     gains = _gains(where, spec["gains"], run.get("gains", {}))
     _physical(where, plant, gains)
+    trigger = {k: run.get(k, v) for k, v in TRIGGER.items()}
+    try:
+        validate_trigger(*trigger.values(), dt)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    noise = run.get("sensor_noise", [0.0] * spec["states"])
+    if not isinstance(noise, list) or len(noise) != spec["states"]:
+        raise ConfigError(f"{where}: sensor_noise must list {spec['states']} standard deviations, got {noise!r}")
+    noise = tuple(_number(where, "sensor_noise", v, 0.0) for v in noise)
+    seed = run.get("seed", 0)
+    if not isinstance(seed, int) or isinstance(seed, bool):
+        raise ConfigError(f"{where}: seed must be an integer, got {seed!r}")
     if plant == "cylindrical-arm" and uncertainty and (tau or compensation != "none"):
         raise ConfigError(f"{where}: section 3.2's adaptive scheme (uncertainty = true) has no delay handling; "
                           f"section 3.3's (tau, compensation) needs known parameters (uncertainty = false)")
@@ -198,7 +216,9 @@ def _run(name: str, run: dict, where: str) -> BenchmarkRun:
     if plant == "manipulator" and scheme.startswith("xing") and compensation != "none":
         raise ConfigError(f"{where}: Xing et al.'s controller has no delay compensation (compensation = 'none')")
     return BenchmarkRun(name, str(run.get("label", scheme)), plant, scheme, T, dt, x0, tau, zeta, compensation,
-                        uncertainty, form, correction, gains)
+                        uncertainty, form, correction, gains,
+                        TriggerForm(trigger["trigger_form"], trigger["trigger_margin"], dt, trigger["dynamic_theta"],
+                                    trigger["dynamic_rate"]), noise, seed)
 
 
 def _gains(where: str, defaults: dict, given: Any) -> dict:
@@ -260,7 +280,8 @@ def scheme_for(run: BenchmarkRun):
         law = BacksteppingETAC(delta2=lambda x: -plant.MgL / plant.J * math.sin(x[0]),
                                phi2=lambda x: (-x[1] / plant.J,), theta0=(g["B_hat0"],), c1=g["c1"], c2=g["c2"],
                                gamma=(g["gamma"],), zeta=run.zeta, kappa1=g["kappa1"], tau=run.tau, dt=run.dt,
-                               compensate=run.compensation == "eta", time_triggered=run.scheme == "tt")
+                               compensate=run.compensation == "eta", time_triggered=run.scheme == "tt",
+                               form=run.trigger)
         if run.scheme.startswith("xing"):
             return plant.f, XingScheme(law, run.scheme[5:], g["rho1"], g["rho2"], g["delta"], g["Omega"], g["eps"])
         return plant.f, law
@@ -269,10 +290,11 @@ def scheme_for(run: BenchmarkRun):
     C1, C2 = np.diag(g["C1"]), np.diag(g["C2"])
     tt = run.scheme == "tt"
     if run.uncertainty:
-        trigger = SensorTrigger(C1, C2, run.zeta, g["theta_star"], g["g_star"], run.sensor_trigger, g["L"])
+        trigger = SensorTrigger(C1, C2, run.zeta, g["theta_star"], g["g_star"], run.sensor_trigger, g["L"], run.trigger)
         return arm.f, SensorSideETAC(model.phi, g["theta0"], np.diag(g["G0"]), trigger, g["gamma1"], g["gamma2"],
                                      run.dt, tuple(g["g_box"]), time_triggered=tt)
-    trigger = SensorTrigger(C1, C2, run.zeta, float(np.linalg.norm(model.theta)), form=run.sensor_trigger, L=g["L"])
+    trigger = SensorTrigger(C1, C2, run.zeta, float(np.linalg.norm(model.theta)), form=run.sensor_trigger, L=g["L"],
+                            robust=run.trigger)
     tau_sc, tau_ca = run.delays
     return arm.f, PredictorETAC(model, trigger, tau_sc, tau_ca, run.dt, run.compensation == "predictor",
                                 g["K1"], g["K2"], run.correction, time_triggered=tt)
@@ -281,7 +303,7 @@ def scheme_for(run: BenchmarkRun):
 def simulate_run(run: BenchmarkRun) -> BenchmarkResult:
     """Run one benchmark run in-process and compute its figures."""
     f, scheme = scheme_for(run)
-    result = simulate(f, scheme, run.x0, run.T, run.dt, tau=run.delays[1])
+    result = simulate(f, scheme, run.x0, run.T, run.dt, tau=run.delays[1], noise=run.sensor_noise, seed=run.seed)
     return BenchmarkResult(run, figures(run, result, scheme), result)
 
 
@@ -307,14 +329,16 @@ def figures(run: BenchmarkRun, r: LoopResult, scheme) -> dict:
         "zeta": run.zeta if run.scheme == "etac" else None,
         "uncertainty": run.uncertainty, "compensation": run.compensation,
         "sensor_trigger": run.sensor_trigger if run.plant == "cylindrical-arm" else None, "clock": None,
-        "T": run.T, "dt": run.dt, "seed": None, "tau": run.tau, "delay_sc": delay_sc, "delay_ca": delay_ca,
+        "T": run.T, "dt": run.dt, "seed": run.seed, "tau": run.tau, "delay_sc": delay_sc, "delay_ca": delay_ca,
         "events": len(r.events), "control_updates": updates, "tx_sensor": tx_sensor, "tx_actuator": tx_actuator,
         "usage_sensor_pct": usage_s, "usage_actuator_pct": usage_a,
         "saving_sensor_pct": 100.0 - usage_s, "saving_actuator_pct": 100.0 - usage_a,
         "saving_total_pct": metrics.saving_total_pct(usage_c, usage_s, usage_a),
         "ise": sum(e * e for e in err) * run.dt, "max_err_first_half": first, "max_err_second_half": second,
         "max_heading_err_first_half": None, "max_heading_err_second_half": None, "l2_u": metrics.l2_norm(r.u),
-        "iet_min": iet_min, "iet_mean": iet_mean, "iet_max": iet_max,
+        "iet_min": iet_min, "iet_mean": iet_mean, "iet_max": iet_max, "consecutive_events": metrics.consecutive(r.events),
+        "sensing": "ideal", "trigger_form": run.trigger.name, "trigger_margin": run.trigger.margin,
+        "sigma_modification": None, "estimates": None, "margin_held_back": None,
         "j_positive_steps": getattr(scheme, "j_positive_steps", None),
         "projection_steps": getattr(scheme, "projection_steps", None),
         "clamped_commands": None, "resent_states": None, "dropped_commands": None, "dropped_states": None,

@@ -28,6 +28,7 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
+from hil.regularisation import TriggerForm
 from hil.strict_feedback.loop import Decision, delay_steps
 
 Vec = tuple[float, ...]
@@ -71,6 +72,8 @@ class BacksteppingETAC:
     compensate : use the auxiliary system (False: eta = 0, section 2.2's controller)
     time_triggered : send the command at every sample (the time-triggered baseline), whatever J
     trace : when a list is given, a Step is appended to it at every sample
+    form : the trigger's form (hil.regularisation; default: (2.59) as printed), with u as the
+        noise band's signal
     """
 
     delta2: Callable[[Sequence[float]], float]
@@ -86,8 +89,10 @@ class BacksteppingETAC:
     compensate: bool = True
     time_triggered: bool = False
     trace: list | None = None
+    form: TriggerForm = TriggerForm()
 
     def __post_init__(self) -> None:
+        self._rule = self.form.rule(1)
         self.theta_hat = tuple(self.theta0)
         self.eta1 = 0.0
         self.u_et: float | None = None
@@ -118,8 +123,10 @@ class BacksteppingETAC:
         J = self.trigger(e, z1, z2)
         if J - e * e > 0.0:
             self.j_positive_steps += 1
-        event = self.u_et is None or J > 0.0 or self.time_triggered
+        self._rule.take((u,))
+        event = self._rule.fires(J, J - e * e, (e,)) or self.u_et is None or self.time_triggered
         if event:
+            self._rule.sent()
             self.u_et = u
         if self.trace is not None:
             self.trace.append(Step(z1, z2, u, self.u_et, e, J, self.eta1, self._eta2, self.theta_hat, theta_dot))

@@ -5,13 +5,16 @@ controller holds, whether that step was an event (the trigger's transmission: a 
 the controller-to-actuator schemes, a state sent in the sensor-side ones), and whether the
 command goes to the actuator at that step. The plant receives a sent command ``tau`` seconds
 later (a whole number of samples; zero input before the first arrives) and is integrated with
-RK4 between samples. A state that is not finite, or whose first coordinate
-leaves ``bound``, ends the run as diverged: a result, not an error.
+RK4 between samples. The scheme sees the state through white measurement noise of the given
+standard deviations (seeded; none by default); the result keeps the true states. A state that is
+not finite, or whose first coordinate leaves ``bound``, ends the run as diverged: a result, not an
+error.
 """
 
 from __future__ import annotations
 
 import math
+import random
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Callable, NamedTuple, Protocol, Sequence
@@ -56,10 +59,13 @@ class LoopResult:
 
 
 def simulate(f: Callable[[float, Vec, Sequence[float]], Vec], scheme: Scheme, x0: Sequence[float], T: float,
-             dt: float, tau: float = 0.0, bound: float = 100.0, substeps: int = 1) -> LoopResult:
+             dt: float, tau: float = 0.0, bound: float = 100.0, substeps: int = 1,
+             noise: Sequence[float] = (), seed: int = 0) -> LoopResult:
     """Run ``scheme`` against the plant ``x-dot = f(t, x, u)`` from x0 for T [s], sampled every dt [s],
     with the input delayed by tau [s] (a whole number of samples); the run stops early, ``diverged``,
-    if |x[0]| > bound. A scheme with its own ``dt`` (or ``tau_ca``) must use this one."""
+    if |x[0]| > bound. A scheme with its own ``dt`` (or ``tau_ca``) must use this one. ``noise``
+    gives the standard deviation of the measurement noise on each state (units of the state), drawn
+    from ``seed``."""
     delay = delay_steps(tau, dt)
     if abs(getattr(scheme, "dt", dt) - dt) > 1e-12:
         raise ValueError(f"the scheme samples every {scheme.dt!r} s, the loop every {dt!r} s")
@@ -69,12 +75,14 @@ def simulate(f: Callable[[float, Vec, Sequence[float]], Vec], scheme: Scheme, x0
     out = LoopResult(dt)
     in_flight: deque = deque()  # (step of arrival, command) not yet at the plant
     applied: Vec | None = None
+    rng = random.Random(seed)
     for k in range(int(round(T / dt))):
         if not all(math.isfinite(v) for v in x) or abs(x[0]) > bound:
             out.diverged = True
             break
         t = k * dt
-        command, event, send = scheme.step(k, t, x)
+        seen = tuple(v + rng.gauss(0.0, s) if s else v for v, s in zip(x, noise)) if any(noise) else x
+        command, event, send = scheme.step(k, t, seen)
         if event:
             out.events.append(k)
         if send:

@@ -34,6 +34,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from hil.regularisation import TriggerForm, TriggerRule
 from hil.strict_feedback.loop import Decision
 
 FORMS = ("product", "printed")
@@ -70,6 +71,8 @@ class SensorTrigger:
     form : "product" (the bound of (3.18) / (3.61) itself; the default) or "printed" ((3.23) /
         (3.62), which fires at every sample)
     L : Assumption 2's Lipschitz constant, used by the printed form only
+    robust : the decision's form (hil.regularisation; default: J > 0 as printed), with the state
+        as the noise band's signal (``decide``)
     """
 
     C1: np.ndarray
@@ -79,8 +82,11 @@ class SensorTrigger:
     g_star: float = 0.0
     form: str = "product"
     L: float = 1.0
+    robust: TriggerForm = TriggerForm()
+    rule: TriggerRule = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
+        self.rule = self.robust.rule(self.C1.shape[0] * 2)
         if self.form not in FORMS:
             raise ValueError(f"trigger form {self.form!r} is not one of {', '.join(FORMS)}")
         if not 0.0 < self.zeta < 1.0:
@@ -114,6 +120,18 @@ class SensorTrigger:
             return e * e - 2.0 * self.margin(z1, z2) + gamma * gamma
         lipschitz = self.theta_star * _norm(z2) * _norm(phi(x) - phi_et)
         return gamma * e + lipschitz - self.margin(z1, z2)
+
+    def decide(self, x: np.ndarray, x_et: np.ndarray | None, phi: Callable,
+               estimates: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> tuple[bool, float]:
+        """(send, J) at the plant's measured state x against the held x_et (None: no state sent
+        yet, an event), in the ``robust`` form: J is taken at the state the rule decides on (its
+        short mean with an automatic margin), and the error is that state minus x_et."""
+        xs = np.array(self.rule.take(x))
+        if x_et is None:
+            return True, np.inf
+        J = self.J(xs, x_et, phi, estimates)
+        z1, z2 = errors(x_et, x_et, self.C1)
+        return self.rule.fires(J, -self.margin(z1, z2), xs - x_et), J
 
 
 @dataclass
@@ -180,13 +198,12 @@ class SensorSideETAC:
 
     def step(self, k: int, t: float, x) -> Decision:
         x = np.asarray(x, dtype=float)
-        J = np.inf
-        if self.x_et is not None:
-            u = self._law(self.x_et)
-            J = self.trigger.J(x, self.x_et, self.phi, (self.theta_hat, self.G_hat, u))
         held = self.x_et
-        event = held is None or J > 0.0 or self.time_triggered
+        u = self._law(held) if held is not None else None
+        fire, J = self.trigger.decide(x, held, self.phi, (self.theta_hat, self.G_hat, u) if held is not None else None)
+        event = fire or self.time_triggered
         if event:
+            self.trigger.rule.sent()
             self.x_et = x
             u = self._law(x)
         z2 = errors(self.x_et, self.x_et, self.trigger.C1)[1]

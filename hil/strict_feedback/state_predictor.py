@@ -165,9 +165,10 @@ class PredictorETAC:
     def step(self, k: int, t: float, x) -> Decision:
         x = np.asarray(x, dtype=float)
         held = self.x_et
-        J = np.inf if held is None else self.trigger.J(x, held, self.model.phi)
-        event = held is None or J > 0.0 or self.time_triggered
+        fire, J = self.trigger.decide(x, held, self.model.phi)
+        event = fire or self.time_triggered
         if event:
+            self.trigger.rule.sent()
             self.x_et = x
             self._to_controller.append((k + self._n_sc, k, x))
         computed_from = None

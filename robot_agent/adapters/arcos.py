@@ -436,7 +436,8 @@ class ArcosAdapter(RobotAdapter):
 
     # -- the adapter interface ----------------------------------------------------------------
     def for_run(self, desc) -> "ArcosAdapter":
-        """This robot, placed at the run's initial pose; ConfigError if it cannot run ``desc``."""
+        """This robot, placed at the run's initial pose, with the run's accelerations if it names
+        them (``sensing = "arcos"``); ConfigError if it cannot run ``desc``."""
         kind = desc.model().kind
         if kind != "velocity":
             raise ConfigError(f"an ARCOS robot takes velocity commands; this run's plant is {kind!r}")
@@ -446,6 +447,8 @@ class ArcosAdapter(RobotAdapter):
             log.warning("the robot's SIP cycle (%.0f ms) is longer than the run's dt (%.0f ms): each sample "
                         "takes the latest SIP", 1e3 * self.sip_cycle, 1e3 * desc.dt)
         self.reset(desc.initial_pose)
+        if desc.sensing == "arcos":  # the run names the robot's acceleration profile: the robot takes it
+            self.set_accelerations(desc.accel)
         self.counts.clear()  # status() reports each run's figures
         self.rx.counts.clear()
         return self
@@ -497,6 +500,16 @@ class ArcosAdapter(RobotAdapter):
 
     def limits(self) -> tuple[float, float]:
         return self._limits[0] / 1000.0, math.radians(self._limits[1])
+
+    def set_accelerations(self, accel: Sequence[float]) -> None:
+        """Set the robot's acceleration profile with SETA/SETRA, as ARIA does: accel = (v up, v down
+        [m/s^2], w up, w down [rad/s^2]), sent in mm/s^2 and deg/s^2 (a deceleration as a negative
+        argument), each at most 32767."""
+        self._check()
+        values = [min(P.INT_MAX, round(a * scale)) for a, scale in zip(accel, (1000.0, 1000.0, *(math.degrees(1.0),) * 2))]
+        with self._write_lock:
+            self._write(P.command(P.SETA, values[0]) + P.command(P.SETA, -values[1])
+                        + P.command(P.SETRA, values[2]) + P.command(P.SETRA, -values[3]))
 
     def fault(self) -> str | None:
         """Why the robot is out of reach (a broken link, no SIP lately, a dead reader), or None."""

@@ -13,9 +13,11 @@ Vec = tuple[float, ...]
 class RobotAdapter(ABC):
     """A robot as the robot agent sees it.
 
-    ``read`` samples the pose and velocities, ``command`` sets the input held until the next
-    command (already clamped by the agent; an adapter may clamp again, never widen), ``advance``
-    lets simulated time pass (a real robot's time passes by itself), ``close`` stops the robot.
+    ``read`` samples the pose and velocities as the robot's sensors report them, ``truth`` gives
+    the true ones where they are known (a twin; None for a real robot), ``command`` sets the input
+    held until the next command (already clamped by the agent; an adapter may clamp again, never
+    widen), ``advance`` lets simulated time pass (a real robot's time passes by itself), ``close``
+    stops the robot.
     """
 
     realtime = False  # True for a robot whose time passes by itself (then ``advance`` does nothing)
@@ -32,6 +34,10 @@ class RobotAdapter(ABC):
     def limits(self) -> tuple[float, float]:
         """Symmetric limits of the two inputs."""
 
+    def truth(self) -> tuple[Vec, Vec] | None:
+        """The true (q, nu) where the robot knows them (a twin), else None: figures then use ``read``."""
+        return None
+
     def status(self) -> dict:
         """Figures of the link to the robot (packets, drops, battery), as plain data; none for a twin."""
         return {}
@@ -47,7 +53,7 @@ class RobotAdapter(ABC):
 def check_adapter(adapter: RobotAdapter, dt: float = 0.02) -> None:
     """Raise AssertionError unless ``adapter`` behaves as the robot agent expects.
 
-    Checks: read() gives a 3-pose and a 2-velocity of finite floats; limits are positive and
+    Checks: read() (and truth(), where it is known) gives a 3-pose and a 2-velocity of finite floats; limits are positive and
     finite; the robot responds to a command within the limits; under a zero command its
     samples stay finite; close() is accepted. A ``realtime`` robot is given wall-clock time.
     """
@@ -76,6 +82,9 @@ def _let_pass(adapter: RobotAdapter, duration: float, dt: float) -> None:
 
 
 def _check_sample(adapter: RobotAdapter) -> None:
-    q, nu = adapter.read()
-    assert len(q) == 3 and len(nu) == 2, f"read() gave shapes {len(q)}, {len(nu)}"
-    assert all(isinstance(x, float) and math.isfinite(x) for x in (*q, *nu)), f"non-finite sample {q} {nu}"
+    for name, sample in (("read", adapter.read()), ("truth", adapter.truth())):
+        if sample is None and name == "truth":
+            continue
+        q, nu = sample
+        assert len(q) == 3 and len(nu) == 2, f"{name}() gave shapes {len(q)}, {len(nu)}"
+        assert all(isinstance(x, float) and math.isfinite(x) for x in (*q, *nu)), f"non-finite {name}() {q} {nu}"

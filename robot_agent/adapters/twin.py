@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import math
-import random
 from typing import Sequence
 
 from hil.models import RobotModel, rk4
+from hil.patrolbot import Ramp, Sensor, quantised_command
 from robot_agent.adapters.base import RobotAdapter, Vec
 
 
@@ -18,39 +18,48 @@ class TwinAdapter(RobotAdapter):
     model : plant model (hil.models), with its true parameters
     pose : initial (x [m], y [m], theta [rad]); the robot starts at rest
     plant_step : largest RK4 step [s]; the integration is independent of the control period
-    noise : standard deviations of the measurement noise on (x, y, theta, v, w)
-    seed : seed of the noise
+    sensor : what ``read`` reports of the true state (hil.patrolbot.Sensor; default: exact)
+    arcos_commands : obey commands as an ARCOS robot does, in VEL [whole mm/s] and RVEL [whole deg/s]
 
     The input follows each command at once unless ``set_ramp`` limits how fast it may change,
-    as an ARCOS robot's SETA/SETRA do (the model of section 5.2 has its own velocity dynamics).
+    as an ARCOS robot's acceleration profile does (the model of section 5.2 has its own velocity
+    dynamics on top). ``truth`` is the state itself, whatever the sensor reports.
     """
 
     def __init__(self, model: RobotModel, pose: Sequence[float], plant_step: float = 0.005,
-                 noise: Sequence[float] = (0.0,) * 5, seed: int = 0):
+                 sensor: Sensor | None = None, arcos_commands: bool = False):
         self.model = model
         self.x: Vec = (float(pose[0]), float(pose[1]), float(pose[2]), 0.0, 0.0)
         self.t = 0.0
         self.u: Vec = (0.0, 0.0)  # the input acting on the plant
         self.target: Vec = (0.0, 0.0)  # the last command, clamped
-        self.ramp = [[math.inf, math.inf], [math.inf, math.inf]]  # per input: (accel, decel) [unit/s]
+        self.ramps = (Ramp(), Ramp())
         self.plant_step = plant_step
-        self.noise = tuple(noise)
-        self._rng = random.Random(seed)
+        self.sensor = sensor or Sensor()
+        self.arcos_commands = arcos_commands
 
     @classmethod
     def for_run(cls, desc) -> "TwinAdapter":
-        """The twin a run descriptor describes: its plant, start pose, step, noise and seed."""
-        return cls(desc.model(), desc.initial_pose, desc.plant_step, desc.sensor_noise, desc.seed)
+        """The twin a run descriptor describes: its plant, start pose, step, sensing and seed; with
+        ``arcos`` sensing a velocity robot also takes its commands and accelerations as ARCOS does."""
+        twin = cls(desc.model(), desc.initial_pose, desc.plant_step, desc.sensor(),
+                   arcos_commands=desc.arcos_actuation)
+        if desc.arcos_actuation:
+            for i, (up, down) in enumerate((desc.accel[:2], desc.accel[2:])):
+                twin.set_ramp(i, up)
+                twin.set_ramp(i, down, decel=True)
+        return twin
 
     def read(self) -> tuple[Vec, Vec]:
-        x = self.x
-        if any(self.noise):
-            x = tuple(a + self._rng.gauss(0.0, s) if s else a for a, s in zip(x, self.noise))
-        return x[:3], x[3:]
+        return self.sensor.read(self.x)
+
+    def truth(self) -> tuple[Vec, Vec]:
+        return self.x[:3], self.x[3:]
 
     def command(self, u: Sequence[float]) -> None:
         lim = self.limits()
-        self.target = tuple(max(-m, min(m, float(c))) for c, m in zip(u, lim))
+        target = tuple(max(-m, min(m, float(c))) for c, m in zip(u, lim))
+        self.target = quantised_command(target) if self.arcos_commands else target
         if not self._ramped():
             self.u = self.target
 
@@ -61,30 +70,35 @@ class TwinAdapter(RobotAdapter):
 
     def set_ramp(self, index: int, rate: float, decel: bool = False) -> None:
         """Limit how fast input ``index`` speeds up (or, with ``decel``, slows down) [unit/s]; inf: at once."""
-        self.ramp[index][int(decel)] = rate if rate > 0 else math.inf
+        setattr(self.ramps[index], "decel" if decel else "accel", rate if rate > 0 else math.inf)
 
     def _ramped(self) -> bool:
-        return any(math.isfinite(r) for pair in self.ramp for r in pair)
+        return any(r.limited for r in self.ramps)
 
     def limits(self) -> tuple[float, float]:
         return self.model.limits()
 
     def advance(self, dt: float) -> None:
         n = max(1, math.ceil(dt / self.plant_step - 1e-9))
-        if not self._ramped():
+        sips = list(self.sensor.sip_times(self.t, self.t + dt))
+        if not self._ramped() and not sips:
             self.x = rk4(self.model.rhs, self.t, self.x, self.u, dt, n)
         else:
             h = dt / n
             for i in range(n):
-                self.u = tuple(_toward(u, goal, rates, h) for u, goal, rates in zip(self.u, self.target, self.ramp))
-                self.x = rk4(self.model.rhs, self.t + i * h, self.x, self.u, h)
+                start, end = self.t + i * h, self.t + (i + 1) * h
+                while sips and sips[0] < end - 1e-9:  # a SIP inside this substep: integrate up to it
+                    self._integrate(start, sips[0] - start)
+                    self.sensor.capture(self.x)
+                    start = sips.pop(0)
+                self._integrate(start, h if start == self.t + i * h else end - start)
+                if sips and sips[0] <= end + 1e-9:
+                    self.sensor.capture(self.x)
+                    sips.pop(0)
         self.t += dt
 
-
-def _toward(u: float, goal: float, rates: list[float], h: float) -> float:
-    """u moved toward goal over h [s]: at rates[0] while speeding up, rates[1] while slowing down
-    (a reversal slows down to zero first)."""
-    if u * goal < 0.0:
-        goal = 0.0
-    step = (rates[0] if abs(goal) > abs(u) else rates[1]) * h
-    return goal if abs(goal - u) <= step else u + math.copysign(step, goal - u)
+    def _integrate(self, t: float, h: float) -> None:
+        """Let h [s] pass from t: the inputs move along their ramps, the plant follows (one RK4 step)."""
+        if h > 1e-12:
+            self.u = tuple(r.toward(u, goal, h) for u, goal, r in zip(self.u, self.target, self.ramps))
+            self.x = rk4(self.model.rhs, t, self.x, self.u, h)

@@ -12,6 +12,8 @@ import struct
 from collections import Counter
 from dataclasses import dataclass
 
+from hil.patrolbot import ANGLE_CONV, DIFF_CONV  # noqa: F401  (the SIP's conversions, with the model that uses them)
+
 SYNC = b"\xfa\xfb"
 MAX_PACKET = 200  # [bytes] every packet we write stays within the smallest limit the manuals give
 INTARG, NINTARG, STRARG = 0x3B, 0x1B, 0x2B
@@ -27,8 +29,6 @@ HOSTBAUD_CODES = {9600: 0, 19200: 1, 38400: 2, 57600: 3, 115200: 4}
 # the PatrolBot's SIP conversion factors (patrolbot-sh.p, arcos-protocol.md section 5)
 DIST_CONV = 0.001  # [m per mm]
 VEL_CONV = 0.001  # [m/s per mm/s]
-ANGLE_CONV = 2 * 3.141592653589793 / 4096  # [rad per unit]; ARIA rounds it to 0.001534
-DIFF_CONV = 0.0056  # [rad/s per mm/s of wheel speed difference / 2]
 TH_UNITS = 4096  # heading units per turn
 
 # robot -> client packet types

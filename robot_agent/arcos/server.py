@@ -2,7 +2,8 @@
 
 ``ArcosTwin`` is the protocol side of one simulated robot: it answers one client session's
 packets and produces its SIPs, driving the same ``TwinAdapter`` (the velocity-input model of
-section 5.2) the robot agent runs in-process. ``TwinServer`` serves it on a TCP port, one client
+section 5.2) the robot agent runs in-process, with the PatrolBot's acceleration profile and the
+SIP's units of ``hil.patrolbot`` (the in-process twin's ``arcos`` sensing). ``TwinServer`` serves it on a TCP port, one client
 at a time: a second client gets a REFUSAL packet and is disconnected; a client that closes,
 vanishes or stays silent for ``SESSION_TIMEOUT`` ends its session and the twin waits for the next.
 The robot keeps its pose between sessions.
@@ -19,6 +20,7 @@ import threading
 import time
 from collections import Counter, deque
 
+from hil import patrolbot
 from robot_agent.adapters.twin import TwinAdapter
 from robot_agent.arcos import packets as P
 from robot_agent.arcos.packets import Packet, Receiver, Sip
@@ -38,10 +40,17 @@ class ArcosTwin:
     sip_cycle : SIP period [s] (CONFIG carries it in whole ms, 1-255)
     watchdog : the robot stops this long [s] after the last client packet, and revives at the next
     now : the time [s] the twin's clock starts at (default: now)
+    accels : the accelerations every session starts with, as CONFIG reports them: (TransAccel,
+        TransDecel [mm/s^2], RotAccel, RotDecel [deg/s^2]); 0: none (the input follows at once).
+        Default: the PatrolBot's (hil.patrolbot.ACCELERATIONS)
     """
 
-    def __init__(self, twin: TwinAdapter, sip_cycle: float = 0.1, watchdog: float = 2.0, now: float | None = None):
+    def __init__(self, twin: TwinAdapter, sip_cycle: float = 0.1, watchdog: float = 2.0, now: float | None = None,
+                 accels: tuple[int, int, int, int] | None = None):
         self.twin, self.sip_cycle, self.watchdog = twin, sip_cycle, watchdog
+        a = patrolbot.ACCELERATIONS
+        self.default_accels = accels or (round(a[0] / patrolbot.MM), round(a[1] / patrolbot.MM),
+                                         round(math.degrees(a[2])), round(math.degrees(a[3])))
         v_max, w_max = twin.limits()
         self.top = (round(v_max * 1000), round(math.degrees(w_max)))  # [mm/s], [deg/s]
         self.t = time.monotonic() if now is None else now
@@ -51,14 +60,16 @@ class ArcosTwin:
         self._idle()
 
     def _idle(self) -> None:
-        """No session: motors off, setpoints zero, maxima and ramps back to their defaults."""
+        """No session: motors off, setpoints zero, maxima and accelerations back to the PatrolBot's."""
         self.open = self.enabled = self.expired = self.identified = False
         self.setpoint = [0, 0]  # VEL [mm/s], RVEL [deg/s]
         self.maxima = list(self.top)
-        self.accels = [[0, 0], [0, 0]]  # SETA / SETRA: (accel, decel) [mm/s^2], [deg/s^2]; 0: none
+        # (accel, decel) of VEL [mm/s^2] and RVEL [deg/s^2], as CONFIG reports them and SETA/SETRA set them
+        a = self.default_accels
+        self.accels = [[a[0], a[1]], [a[2], a[3]]]
         for i in (0, 1):
-            self.twin.set_ramp(i, math.inf)
-            self.twin.set_ramp(i, math.inf, decel=True)
+            for decel in (False, True):
+                self._ramp(i, self.accels[i][int(decel)], decel)
         self.last_heard = self.next_sip = math.inf
         self._apply()
 
@@ -148,11 +159,11 @@ class ArcosTwin:
         c, s = math.cos(th0), math.sin(th0)
         dx, dy = x - x0, y - y0
         heading = math.remainder(th - th0, 2 * math.pi)
-        half = w / P.DIFF_CONV  # [mm/s] each wheel's share of the rotation
-        left, right = round(v * 1000 - half), round(v * 1000 + half)
-        return Sip(round((c * dx + s * dy) * 1000), round((-s * dx + c * dy) * 1000),
+        left, right = patrolbot.wheel_speeds(v, w)
+        rotvel = round(math.degrees(patrolbot.from_wheels(left, right)[1]) * 10)  # as the wheels give it
+        return Sip(round((c * dx + s * dy) / patrolbot.MM), round((-s * dx + c * dy) / patrolbot.MM),
                    round(heading / P.ANGLE_CONV), left, right, flags=int(self.enabled),
-                   rotvel=round(math.degrees(w) * 10), moving=bool(left or right))
+                   rotvel=rotvel, moving=bool(left or right))
 
     def config(self) -> bytes:
         return P.config_packet({
@@ -195,8 +206,11 @@ class ArcosTwin:
         if isinstance(arg, int) and arg:
             decel = arg < 0
             self.accels[index][int(decel)] = abs(arg)
-            rate = abs(arg) / 1000.0 if index == 0 else math.radians(abs(arg))
-            self.twin.set_ramp(index, rate, decel)
+            self._ramp(index, abs(arg), decel)
+
+    def _ramp(self, index: int, value: int, decel: bool) -> None:
+        """The twin's ramp of VEL (index 0, value [mm/s^2]) or RVEL (1, [deg/s^2]); 0: none."""
+        self.twin.set_ramp(index, value * patrolbot.MM if index == 0 else math.radians(value), decel)
 
     def _stop(self, _arg) -> None:
         self.setpoint = [0, 0]
@@ -341,11 +355,13 @@ def listen(address: tuple[str, int]) -> socket.socket:
     return socket.create_server(address)
 
 
-def main(listener: socket.socket, sip_cycle: float = 0.1, watchdog: float = 2.0, uncertain: bool = False) -> int:
+def main(listener: socket.socket, sip_cycle: float = 0.1, watchdog: float = 2.0, uncertain: bool = False,
+         accels: tuple[int, int, int, int] | None = None) -> int:
     """``hil twin``: serve the PatrolBot twin over ARCOS on ``listener`` until stopped."""
     from hil.models import VelocityRobot
 
-    twin = ArcosTwin(TwinAdapter(VelocityRobot(uncertain=uncertain), (0.0, 0.0, 0.0)), sip_cycle, watchdog)
+    twin = ArcosTwin(TwinAdapter(VelocityRobot(uncertain=uncertain), (0.0, 0.0, 0.0)), sip_cycle, watchdog,
+                     accels=accels)
     log.info("twin listening on %s:%d (ARCOS, SIP cycle %.0f ms, watchdog %.1f s)",
              *listener.getsockname()[:2], sip_cycle * 1000, watchdog)
     try:

@@ -62,6 +62,19 @@ def test_changed_runs_lose_the_thesis_figures():
     (["sim", "ch6-consensus", "--mode", "sc"], "has no run of mode 'sc'"),
     (["sim", "ch6-formation", "--set", "gains.kappa1=0.4"], "gains.kappa1=0.4 must be > 0.5"),
     (["sim", "ch6-formation", "--set", "netem=loss banana"], "netem"),
+    (["sim", "ch5-lemniscate", "--set", "sensing=sonar"], "sensing='sonar' is not one of ideal, arcos"),
+    (["sim", "ch5-lemniscate", "--set", "trigger_form=robust"], "trigger_form='robust' is not one of thesis, space"),
+    (["sim", "ch5-lemniscate", "--set", "trigger_margin=-1"], "trigger_margin=-1 must be >= 0"),
+    (["sim", "ch5-lemniscate", "--set", "trigger_margin=automatic"], 'trigger_margin must be "auto" or a number'),
+    (["sim", "ch5-lemniscate", "--set", "sigma_modification=on"], 'sigma_modification must be "auto" or a number'),
+    (["sim", "ch5-lemniscate", "--set", "dynamic_theta=0.01"], "dt (rate + 1/theta) must be at most 1"),
+    (["sim", "ch5-lemniscate", "--set", "sip_period=0"], "sip_period=0 must be > 0"),
+    (["sim", "ch5-lemniscate", "--set", "accel=[0.3,0.3,1.7]"], "accel must be a list of 4 numbers"),
+    (["sim", "ch5-lemniscate", "--set", "odometry_drift=[0.01,-1]"], "odometry_drift[1]=-1 must be >= 0"),
+    (["sim", "ch6-consensus", "--set", "sensing=gps"], "sensing='gps' is not one of ideal, arcos"),
+    (["sim", "ch6-consensus", "--set", "sensor_noise=[0.1]"], "sensor_noise must be a list of 5 numbers"),
+    (["sim", "ch2-manipulator", "--set", "trigger_form=fast"], "trigger_form='fast' is not one of"),
+    (["sim", "ch2-manipulator", "--set", "sensor_noise=[0.1]"], "sensor_noise must list 2 standard deviations"),
 ])
 def test_bad_input_exits_2_names_the_value_and_writes_nothing(tmp_path, capsys, args, message):
     plots = tmp_path / "plots"

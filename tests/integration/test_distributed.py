@@ -21,6 +21,16 @@ def test_lockstep_demo_equals_hil_sim(scenario, mode):
     assert all(run["thesis"] for run in runs if "time-triggered" in run["label"])
 
 
+@pytest.mark.parametrize("scenario, mode", [("ch5-lemniscate-noisy", "ca"), ("ch5-predictor-circle-noisy", "sc")])
+def test_lockstep_equals_hil_sim_with_arcos_sensing_noise_and_the_robust_forms(scenario, mode):
+    r = hil("demo", "--scenario", scenario, "--mode", mode, "--clock", "lockstep", "--set", "T=20.0", "--json")
+    assert r.returncode == 0, r.stderr[-3000:]
+    runs = json.loads(r.stdout)["runs"]
+    assert [run["trigger_form"] for run in runs] == ["thesis", "thesis", "dynamic"]
+    assert all(run["sensing"] == "arcos" and run["estimates"] for run in runs)
+    assert_same_figures(runs, sim_figures(scenario, mode, [("T", 20.0)]))
+
+
 def test_robot_and_controller_started_by_hand_equal_hil_sim(pair):
     agents = pair("hand")
     robot = agents.robot()

@@ -91,3 +91,24 @@ def test_every_run_of_a_fleet_has_the_same_followers():
     data["runs"][1]["followers"] = [{"x": 0.0, "y": 0.0}, {"x": 1.0, "y": 0.0}]
     with pytest.raises(ConfigError, match="the runs' graphs have 2 and 4"):
         scenario.load(origin, data)
+
+
+def test_under_noise_the_robust_form_keeps_every_follower_under_15_pct_near_the_time_triggered_error():
+    noisy = [("sensor_noise", [0.001, 0.001, 0.002, 0.002, 0.002]), ("trigger_form", "dynamic")]
+    runs = _runs("ch6-consensus", overrides=noisy)
+    tt = runs["time-triggered"]["agents"]
+    for label in (ETA, PREDICTOR):
+        for agent, base in zip(runs[label]["agents"], tt):
+            assert agent["bandwidth_usage_pct"] <= 15.0, (label, agent["id"])
+            assert agent["final_error"] <= 1.3 * base["final_error"], (label, agent["id"])
+    assert all(a["consecutive_events"] <= 0.05 * a["events"] for a in runs[ETA]["agents"])
+    thesis = _runs("ch6-consensus", overrides=noisy[:1])[ETA]["agents"]
+    assert sum(a["events"] for a in thesis) > sum(a["events"] for a in runs[ETA]["agents"])
+
+
+def test_arcos_sensing_quantises_what_each_follower_measures():
+    run = _load("ch6-consensus", overrides=[("sensing", "arcos"), ("sip_period", 0.1)]).runs[0]
+    follower = fleet.Follower(run, 0)
+    first = follower.state(0)
+    follower.x = (follower.x[0] + 0.0004, *follower.x[1:])  # less than half a millimetre, within a SIP
+    assert follower.state(0).q == first.q and first.q[0] == pytest.approx(round(first.q[0] * 1000) / 1000)

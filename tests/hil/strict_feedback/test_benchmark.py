@@ -129,3 +129,25 @@ def test_a_bad_benchmark_run_is_refused_naming_the_value(run, message):
 def test_a_benchmark_is_refused_where_a_robot_scenario_is_needed():
     with pytest.raises(ConfigError, match="strict-feedback benchmark .* runs in-process, with hil sim"):
         scenarios.load("ch2-manipulator")
+
+
+NOISE = {"ch2-manipulator": [0.001, 0.002], "ch3-cylindrical": [0.001, 0.001, 0.001, 0.002, 0.002, 0.002]}
+# one run of each proposed scheme, long enough for the noise to matter
+NOISY_RUNS = {"ch2-manipulator": ("proposed, tau = 0.1", 20.0), "ch3-cylindrical": ("3.2, unknown parameters, tau = 0", 12.0)}
+
+
+@pytest.mark.parametrize("name", ["ch2-manipulator", "ch3-cylindrical"])
+def test_under_noise_the_robust_form_fires_far_less_and_a_zero_margin_is_the_thesis(name):
+    label, T = NOISY_RUNS[name]
+    origin, data = scenarios.read(name)
+
+    def events(*overrides):
+        bench = benchmark.load(origin, data, [("sensor_noise", NOISE[name]), ("T", T), *overrides])
+        [run] = [r for r in bench.runs if r.label == label]
+        return benchmark.simulate_run(run).figures
+
+    thesis, robust = events(), events(("trigger_form", "dynamic"))
+    zero = events(("trigger_form", "space"), ("trigger_margin", 0))  # chapters 2 and 3 have no sigma-modification
+    assert robust["events"] < 0.25 * thesis["events"]
+    assert robust["consecutive_events"] < 0.1 * thesis["consecutive_events"]
+    assert zero["events"] == thesis["events"] and thesis["seed"] == 0

@@ -249,3 +249,20 @@ def wait_for(predicate, timeout):
             return True
         time.sleep(0.005)
     return False
+
+
+def test_set_accelerations_sends_seta_and_setra_in_arcos_units(adapter):
+    a, twin = adapter
+    assert twin.accels == [[300, 300], [100, 100]]  # the PatrolBot's, from the start of the session
+    a.set_accelerations((0.1, 0.2, math.radians(30), math.radians(40)))
+    assert wait_for(lambda: twin.accels == [[100, 200], [30, 40]], 5)
+    a.set_accelerations((1e3,) * 4)
+    assert wait_for(lambda: twin.accels == [[P.INT_MAX] * 2] * 2, 5)
+
+
+def test_a_run_with_arcos_sensing_gives_the_robot_its_accelerations(adapter):
+    from hil.descriptor import RunDescriptor
+
+    a, twin = adapter
+    a.for_run(RunDescriptor.from_dict({"clock": "realtime", "sensing": "arcos", "accel": [0.5, 0.6, 1.0, 2.0]}))
+    assert wait_for(lambda: twin.accels == [[500, 600], [round(math.degrees(1.0)), round(math.degrees(2.0))]], 5)

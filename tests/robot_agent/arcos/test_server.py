@@ -6,6 +6,7 @@ import time
 
 import pytest
 
+from hil import patrolbot
 from hil.models import VelocityRobot
 from robot_agent.adapters.twin import TwinAdapter
 from robot_agent.arcos import packets as P
@@ -68,8 +69,25 @@ def test_vel_and_rvel_drive_the_model_and_the_sip_reports_it(twin):
     sip = sip_at(twin, 1.5)
     (x, y, th), (v, w) = twin.twin.read()
     assert sip.moving and (sip.left + sip.right) / 2 == pytest.approx(1000 * v, abs=1)
-    assert sip.rotvel == round(math.degrees(w) * 10) and sip.left > sip.right  # turning right
+    assert sip.rotvel == round(math.degrees(patrolbot.from_wheels(sip.left, sip.right)[1]) * 10)  # from the wheels
+    assert sip.rotvel == pytest.approx(math.degrees(w) * 10, abs=2) and sip.left > sip.right  # turning right
     assert (sip.x, sip.y) == (round(1000 * x), round(1000 * y) & 0x7FFF) and sip.th == round(th / P.ANGLE_CONV)
+
+
+def test_config_reports_the_patrolbots_accelerations_and_a_stop_brakes_at_its_deceleration(twin):
+    connect(twin)
+    [packet] = decoded(twin.handle(cmd(P.CONFIG, 1), 0.0))
+    config = P.decode_config(packet)
+    assert (config["trans_accel"], config["trans_decel"], config["rot_accel"], config["rot_decel"]) == (300, 300, 100, 100)
+    twin.handle(cmd(P.VEL, 500), 0.0)
+    twin.advance(2.0)
+    assert twin.twin.u[0] == pytest.approx(0.5)
+    twin.handle(cmd(P.VEL, 0), 2.0)
+    twin.advance(2.5)
+    assert twin.twin.u[0] == pytest.approx(0.5 - 0.3 * 0.5)  # 300 mm/s^2 down
+    twin.handle(cmd(P.SETA, -1000), 2.5)  # a faster deceleration
+    twin.advance(2.6)
+    assert twin.twin.u[0] == pytest.approx(0.35 - 0.1)
 
 
 def test_motors_start_disabled_and_enable_0_stops(twin):
@@ -102,19 +120,21 @@ def test_vel2_setv_seta_stop_estop_seto(twin):
     twin.handle(cmd(P.SETV, 200), 0.0)
     twin.handle(cmd(P.VEL, 300), 0.0)
     assert twin.twin.target[0] == 0.2  # clamped to SETV
-    twin.handle(cmd(P.SETA, 100), 0.0)  # 0.1 m/s^2
-    twin.handle(cmd(P.SETV, 2200), 0.0)
-    twin.handle(cmd(P.VEL, 500), 0.0)
     twin.advance(1.0)
+    assert twin.twin.u[0] == pytest.approx(0.2)  # reached at the PatrolBot's 0.3 m/s^2 within 0.67 s
+    twin.handle(cmd(P.SETA, 100), 1.0)  # 0.1 m/s^2
+    twin.handle(cmd(P.SETV, 2200), 1.0)
+    twin.handle(cmd(P.VEL, 500), 1.0)
+    twin.advance(2.0)
     assert twin.twin.u[0] == pytest.approx(0.3, abs=0.006)  # ramped 0.2 -> 0.3 over 1 s
-    twin.handle(cmd(P.STOP), 1.0)
+    twin.handle(cmd(P.STOP), 2.0)
     assert twin.twin.target == (0.0, 0.0)
-    twin.handle(cmd(P.VEL, 300), 1.0)
-    twin.handle(cmd(P.ESTOP), 1.0)
+    twin.handle(cmd(P.VEL, 300), 2.0)
+    twin.handle(cmd(P.ESTOP), 2.0)
     assert twin.twin.u == (0.0, 0.0)  # the deceleration is overridden
-    twin.advance(3.0)
-    twin.handle(cmd(P.SETO), 3.0)
-    sip = sip_at(twin, 3.0)
+    twin.advance(4.0)
+    twin.handle(cmd(P.SETO), 4.0)
+    sip = sip_at(twin, 4.0)
     assert (sip.x, sip.y, sip.th) == (0, 0, 0)
 
 
