@@ -10,11 +10,11 @@ sensor-side scheme (ch5-predictor-circle, 30 s), at four levels of sensing
 - ``noisy x2``: twice that,
 each trigger form's channel usage (the event-triggered channel: actuator in ca, both in sc) and its
 second-half max position error as a ratio to the time-triggered run's at the same level, with the
-consecutive events; the fleet ch6-consensus under the noise (each follower's usage and final error
-over the time-triggered run's); then (unless --no-long) the usage in every 60 s window of
+consecutive events; the fleet ch6-consensus under the noisy sensing (each follower's usage and final
+error over the time-triggered run's); then (unless --no-long) the usage in every 60 s window of
 ch5-lemniscate over 600 s and of ch5-predictor-circle over 300 s, noise-free (ideal) and noisy, for
 the thesis's form and the dynamic one, and the torque robot's adaptation under the noise
-(ch4-circle, controller-side with the uncertainty, 600 s): the steps at which the projection acted
+(ch4-circle, controller-side with the uncertainty, 600 s, noisy sensing): the steps at which the projection acted
 and the mean |Theta-hat|, |G-hat| over 100-200 s and over the last 100 s, without and with the
 sigma-modification. --plots writes usage against noise and usage over time as PNGs. The last line
 is one JSON object with every figure. Figures are from one run of the in-process simulator.
@@ -101,7 +101,8 @@ def fleet_table(seed: int) -> dict:
     origin, data = scenarios.read("ch6-consensus")
     out = {}
     for form in ("thesis", "dynamic"):
-        runs = fleet_scenario.load(origin, data, [("sensor_noise", NOISE), ("trigger_form", form)], seed=seed).runs
+        noisy = [*LEVELS["noisy"].items(), ("trigger_form", form)]
+        runs = fleet_scenario.load(origin, data, noisy, seed=seed).runs
         figures = {r.label: fleet.simulate(r).figures for r in runs}
         tt = figures.pop("time-triggered")["agents"]
         out[form] = {label: [{"id": a["id"], "usage_pct": a["bandwidth_usage_pct"],
@@ -112,10 +113,12 @@ def fleet_table(seed: int) -> dict:
 
 
 def adaptation_table(seed: int) -> dict:
-    base = scenarios.load("ch4-circle", [("seed", seed)]).runs[3].descriptor  # controller-side, uncertainty
+    runs = scenarios.load("ch4-circle", [("seed", seed), *LEVELS["noisy"].items(), ("T", 600.0)]).runs
+    tt, base = runs[1].descriptor, runs[3].descriptor  # time-triggered and controller-side, with the uncertainty
+    tt_err = sim.run(tt).figures["max_err_second_half"]
     out = {}
     for form in ("thesis", "dynamic"):
-        desc = type(base).from_dict({**base.to_dict(), "T": 600.0, "trigger_form": form, "sensor_noise": NOISE})
+        desc = type(base).from_dict({**base.to_dict(), "trigger_form": form})
         f = sim.run(desc).figures
         early = [e for e in f["estimates"] if 100.0 <= e[0] < 200.0]
         late = [e for e in f["estimates"] if e[0] >= 500.0]
@@ -123,7 +126,8 @@ def adaptation_table(seed: int) -> dict:
         out[form] = {"sigma_modification": f["sigma_modification"],
                      "projection_pct": 100.0 * f["projection_steps"] / desc.steps,
                      "theta_hat": [mean(early, 1), mean(late, 1)], "g_hat": [mean(early, 2), mean(late, 2)],
-                     "max_err_second_half": f["max_err_second_half"]}
+                     "max_err_second_half": f["max_err_second_half"], "error_ratio": f["max_err_second_half"] / tt_err,
+                     "usage_pct": f["usage_actuator_pct"]}
     return out
 
 
@@ -143,7 +147,8 @@ def _print_adaptation(table: dict) -> None:
     for form, f in table.items():
         print(f"{form:<8} sigma {f['sigma_modification']:<5g} projection {f['projection_pct']:6.2f} %  "
               f"|Theta-hat| {f['theta_hat'][0]:.3f} -> {f['theta_hat'][1]:.3f}  "
-              f"|G-hat| {f['g_hat'][0]:.3f} -> {f['g_hat'][1]:.3f}  max error (2nd half) {f['max_err_second_half']:.4f} m")
+              f"|G-hat| {f['g_hat'][0]:.3f} -> {f['g_hat'][1]:.3f}  max error (2nd half) {f['max_err_second_half']:.4f} m"
+              f" = {f['error_ratio']:.2f} x the time-triggered run's, usage {f['usage_pct']:.2f} %")
 
 
 def _print_noise(table: dict) -> None:

@@ -137,8 +137,8 @@ class ControllerAgent:
             if self.predictor:
                 for m in fresh:
                     self.predictor.measure(t, self._prediction_time(m), m.q + m.nu)
-            self.latest = fresh[-1]
-            self._update(k, t)
+            last, self.latest = self.latest, fresh[-1]
+            self._update(k, t, last is None or (last.q, last.nu) != (self.latest.q, self.latest.nu))
 
     def advance(self, k: int) -> None:
         """End of step k: advance the auxiliary system (5.14) or the predictor (5.42) over dt."""
@@ -178,7 +178,9 @@ class ControllerAgent:
             return x[:3], x[3:]
         return self.latest.q, self.latest.nu
 
-    def _update(self, k: int, t: float) -> None:
+    def _update(self, k: int, t: float, measured: bool = True) -> None:
+        """A control update at step k on the latest state; ``measured``: that state brought a new
+        measurement (a held SIP repeats the last one)."""
         q, nu = self._state()
         shift = self.predictor is not None and self.desc.predictor_reference == "shifted"
         ref = self.reference.sample(t + self.modelled_delay if shift else t)
@@ -189,7 +191,7 @@ class ControllerAgent:
         self.control_updates += 1
         send = True
         if self.desc.mode != "sc":
-            decision = self.trigger.evaluate((out.u[0] - self.u_et[0], out.u[1] - self.u_et[1]), out)
+            decision = self.trigger.evaluate((out.u[0] - self.u_et[0], out.u[1] - self.u_et[1]), out, measured)
             if decision.j0 > 0.0:
                 self.trace.j_positive.append(k)
             if self.desc.mode == "ca":

@@ -15,7 +15,7 @@ from typing import Any
 
 from hil.errors import ConfigError
 from hil.models import RobotModel, make_model
-from hil.patrolbot import ACCELERATIONS, SENSINGS, Sensor
+from hil.patrolbot import ACCELERATIONS, SENSINGS, SIP_PERIODS, Sensor
 from hil.references import KINDS as REFERENCE_KINDS
 from hil.regularisation import FORMS as TRIGGER_FORMS, SIGMA_MODIFICATION, TriggerForm
 from netem import Channel, Spec, parse
@@ -59,7 +59,8 @@ class RunDescriptor:
         in the units of the trigger's error (0: the thesis's decisions)
     dynamic_theta, dynamic_rate : theta [s] and lambda [1/s] of the dynamic form
     sigma_modification : sigma of the adaptive laws' leakage toward the nominal parameters (each
-        estimate decays at Gamma_i sigma [1/s]); ``"auto"``: none with the thesis's triggers, SIGMA_MODIFICATION with the robust forms
+        estimate decays at Gamma_i sigma [1/s]); ``"auto"``: SIGMA_MODIFICATION under a robust form
+        with a margin in ``ca`` or ``sc``, none otherwise
     delay_sc, delay_ca : constant one-way delays robot-to-controller and back [s] (shorthands)
     netem_sc, netem_ca : each direction's netem spec (netem.spec), emulated at its receiver
     projection : box factors (lo, hi) that keep G-hat within lo..hi times nominal
@@ -67,7 +68,7 @@ class RunDescriptor:
     sensing : ``ideal`` (the exact state plus sensor_noise at every sample) or ``arcos`` (SIPs every
         sip_period, quantised as ARCOS reports them, noise and drift; a velocity robot then also
         takes VEL/RVEL in their units, along the accel profile) (hil.patrolbot)
-    sip_period : [s] between SIPs with ``arcos`` sensing
+    sip_period : [s] between SIPs with ``arcos`` sensing: 0.001 to 0.255, whole ms (ARCOS's SipCycle)
     accel : with ``arcos`` sensing, the velocity robot's (accel, decel) of v [m/s^2] and of w [rad/s^2]
     odometry_drift : with ``arcos`` sensing, (position [m/sqrt(m)], heading [rad/sqrt(m)]) drift
     plant_step : largest RK4 step of the plant integration [s]
@@ -128,7 +129,7 @@ class RunDescriptor:
 
     def trigger(self) -> TriggerForm:
         """The form of this run's triggers (hil.regularisation)."""
-        return TriggerForm(self.trigger_form, self.trigger_margin, self.dt, self.dynamic_theta, self.dynamic_rate)
+        return TriggerForm.of(self.to_dict(), self.dt)
 
     @property
     def arcos_actuation(self) -> bool:
@@ -137,9 +138,12 @@ class RunDescriptor:
 
     @property
     def leakage(self) -> float:
-        """sigma of the adaptive laws' leakage in force (``sigma_modification``)."""
+        """sigma of the adaptive laws' leakage in force (``sigma_modification``): ``auto`` is
+        SIGMA_MODIFICATION with a robust trigger form that has a margin, in an event-triggered mode;
+        0 otherwise (the printed laws: the time-triggered baseline, the thesis's form, a zero margin)."""
         if self.sigma_modification == "auto":
-            return 0.0 if self.trigger_form == "thesis" else SIGMA_MODIFICATION
+            robust = self.trigger_form != "thesis" and self.trigger_margin != 0 and self.mode != "tt"
+            return SIGMA_MODIFICATION if robust else 0.0
         return float(self.sigma_modification)
 
     def netem(self, direction: str) -> Spec:
@@ -218,7 +222,7 @@ class RunDescriptor:
             raise ConfigError(f"T={self.T!r} must be a whole number of sampling periods dt={self.dt!r}")
         _number("plant_step", self.plant_step, lo=0.0)
         validate_sensing(self.sensing, self.sensor_noise, self.sip_period, self.odometry_drift)
-        validate_trigger(self.trigger_form, self.trigger_margin, self.dynamic_theta, self.dynamic_rate, self.dt)
+        trigger_form(self.to_dict(), self.dt)
         if self.version < 1:
             raise ConfigError(f"version={self.version!r} must be at least 1")
         if self.mode != "tt":
@@ -308,18 +312,25 @@ def validate_sensing(sensing: Any, noise: Any, sip_period: Any, drift: Any) -> N
         for i, x in enumerate(value):
             _number(name, x, lo=0.0, closed=True, index=i)
     _number("sip_period", sip_period, lo=0.0)
+    lo, hi = SIP_PERIODS
+    if not lo <= sip_period <= hi or abs(sip_period * 1000 - round(sip_period * 1000)) > 1e-6:
+        raise ConfigError(f"sip_period={sip_period!r} must be a whole number of milliseconds from 1 to 255"
+                          f" (ARCOS's SipCycle), in seconds")
 
 
-def validate_trigger(form: Any, margin: Any, theta: Any, rate: Any, dt: float) -> None:
-    """The trigger-form keys of a run (robot, fleet or benchmark); ConfigError names the offending one."""
-    _choice("trigger_form", form, TRIGGER_FORMS)
-    if margin != "auto":
-        _number("trigger_margin", margin, lo=0.0, closed=True, what='"auto" or a number')
-    _number("dynamic_theta", theta, lo=0.0)
-    _number("dynamic_rate", rate, lo=0.0, closed=True)
-    if dt * (rate + 1.0 / theta) > 1.0:
-        raise ConfigError(f"dynamic_rate={rate!r}, dynamic_theta={theta!r}: dt (rate + 1/theta) must be at most 1"
-                          f" (dt={dt!r}), or the dynamic variable could turn negative between samples")
+def trigger_form(run: dict, dt: float) -> TriggerForm:
+    """The trigger form a run's keys give (robot, fleet or benchmark run), validated; ConfigError
+    names the offending key."""
+    form = TriggerForm.of(run, dt)
+    _choice("trigger_form", form.name, TRIGGER_FORMS)
+    if form.margin != "auto":
+        _number("trigger_margin", form.margin, lo=0.0, closed=True, what='"auto" or a number')
+    _number("dynamic_theta", form.theta, lo=0.0)
+    _number("dynamic_rate", form.rate, lo=0.0, closed=True)
+    if dt * (form.rate + 1.0 / form.theta) > 1.0:
+        raise ConfigError(f"dynamic_rate={form.rate!r}, dynamic_theta={form.theta!r}: dt (rate + 1/theta) must be at"
+                          f" most 1 (dt={dt!r}), or the dynamic variable could turn negative between samples")
+    return form
 
 
 def default_gains(plant: str) -> dict:

@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 import random
 from dataclasses import dataclass, field
-from typing import Iterator, Sequence
+from typing import Callable, Sequence
 
 Vec = tuple[float, ...]
 
@@ -34,6 +34,8 @@ SENSINGS = ("ideal", "arcos")
 ANGLE_CONV = 2 * math.pi / 4096  # [rad per SIP heading unit]; ARIA rounds it to 0.001534
 DIFF_CONV = 0.0056  # [rad/s per mm/s of the wheels' speed difference, halved] (patrolbot-sh.p)
 MM = 0.001  # [m per mm]: the SIP's position unit and VEL's, per second, and the wheel speeds'
+SIP_PERIODS = (0.001, 0.255)  # [s] the SIP cycles CONFIG can carry: whole ms, one byte
+TIME_EPS = 1e-6  # [s] a SIP instant this close to the end of a step is taken at its end
 # the PatrolBot's accelerations as MobileSim's CONFIG reports them (TransAccel/TransDecel 300 mm/s^2,
 # RotAccel/RotDecel 100 deg/s^2): speed up, slow down of v [m/s^2], then of w [rad/s^2]
 ACCELERATIONS = (0.3, 0.3, math.radians(100.0), math.radians(100.0))
@@ -100,7 +102,10 @@ class Sensor:
     drift : odometry drift intensities (position [m / sqrt(m)], heading [rad / sqrt(m)]) (``arcos``)
 
     ``ideal`` draws its noise at each ``read``, as the twin always has; ``arcos`` at each SIP
-    (``capture``), so that what a run measures does not depend on how often it reads.
+    (``capture``), so that what a run measures does not depend on how often it reads. The plant's
+    integration goes through ``integrate``, which takes the SIPs at their own instants (the n-th at
+    n ``sip_period``, counted, so that a clock summed from steps cannot take one twice).
+    ``fresh`` says whether the last ``read`` brought a measurement the previous one had not.
     """
 
     sensing: str = "ideal"
@@ -112,6 +117,10 @@ class Sensor:
     _sip: tuple[Vec, Vec] | None = field(default=None, init=False, repr=False)
     _offset: list = field(default_factory=lambda: [0.0, 0.0, 0.0], init=False, repr=False)
     _moved_from: Vec | None = field(default=None, init=False, repr=False)
+    _next_sip: int = field(default=1, init=False, repr=False)  # the SIP at 0 comes with the first read
+    _captured: int = field(default=0, init=False, repr=False)
+    _read: int = field(default=-1, init=False, repr=False)  # SIPs captured at the last read
+    fresh: bool = field(default=True, init=False)
 
     def __post_init__(self) -> None:
         self.noise = tuple(self.noise)
@@ -122,19 +131,36 @@ class Sensor:
         if self.sensing == "arcos":
             if self._sip is None:
                 self.capture(x)
+            self.fresh, self._read = self._captured != self._read, self._captured
             return self._sip
         if any(self.noise):
             x = tuple(a + self._rng.gauss(0.0, s) if s else a for a, s in zip(x, self.noise))
         return tuple(x[:3]), tuple(x[3:])
 
-    def sip_times(self, t0: float, t1: float) -> Iterator[float]:
-        """The SIP instants in (t0, t1] [s] (SIPs come at 0, P, 2P, ...); none for ideal sensing."""
-        if self.sensing != "arcos":
-            return
-        m = math.floor(t0 / self.sip_period + 1e-9) + 1
-        while m * self.sip_period <= t1 + 1e-9:
-            yield m * self.sip_period
-            m += 1
+    def integrate(self, t0: float, dt: float, x: Vec, step: Callable[[float, Vec, float], Vec],
+                  substeps: int = 1) -> Vec:
+        """The state after dt [s] from t0, in ``substeps`` equal steps of ``step(t, x, h)`` (x after h
+        [s] from t), each split at the SIPs due inside it, which are taken then (``arcos``)."""
+        h = dt / substeps
+        for i in range(substeps):
+            start = t0 + i * h
+            end = start + h
+            while self._sip_due(end - TIME_EPS):  # a SIP inside this step: integrate up to it
+                at = self._next_sip * self.sip_period
+                if at > start:
+                    x, start = step(start, x, at - start), at
+                self._take(x)
+            x = step(start, x, h if start == t0 + i * h else end - start)
+            if self._sip_due(end + TIME_EPS):
+                self._take(x)
+        return x
+
+    def _sip_due(self, by: float) -> bool:
+        return self.sensing == "arcos" and self._next_sip * self.sip_period < by
+
+    def _take(self, x: Vec) -> None:
+        self.capture(x)
+        self._next_sip += 1
 
     def capture(self, x: Sequence[float]) -> None:
         """Take the SIP of the true state x: drift, then noise, then ARCOS's quantisation."""
@@ -149,3 +175,4 @@ class Sensor:
         seen = [a + o for a, o in zip(x[:3], self._offset)] + list(x[3:])
         seen = [a + self._rng.gauss(0.0, s) if s else a for a, s in zip(seen, self.noise)]
         self._sip = quantised_state(seen)
+        self._captured += 1

@@ -29,6 +29,7 @@ from statistics import NormalDist
 from typing import Sequence
 
 FORMS = ("thesis", "space", "dynamic")
+KEYS = {"trigger_form": "thesis", "trigger_margin": "auto", "dynamic_theta": 2.0, "dynamic_rate": 2.0}  # run keys
 SIGMA_MODIFICATION = 0.01  # sigma of the adaptive laws' leakage under the robust forms (docs/robust-triggering.md)
 
 WINDOW = 100  # second differences in the noise estimate (2 s at dt = 0.02 s)
@@ -45,15 +46,18 @@ class NoiseBand:
     signal has moved by more than that noise explains since the last event.
 
     The estimate: for white noise of standard deviation sigma_i on component i, the second
-    difference d = s_k - 2 s_(k-1) + s_(k-2) has variance 6 sigma_i^2, while a smooth signal
-    contributes only its second derivative times dt^2; sigma_i^2 is the mean of the smallest
-    (1 - TRIM) of the last WINDOW values of d^2, divided by 6 and by that trimmed mean's expectation
-    for Gaussian noise (so jumps of the signal, at events, are left out).
+    difference d = s_k - 2 s_(k-1) + s_(k-2) of successive fresh samples has variance 6 sigma_i^2,
+    while a smooth signal contributes only its second derivative times the spacing squared;
+    sigma_i^2 is the mean of the smallest (1 - TRIM) of the last WINDOW values of d^2, divided by 6
+    and by that trimmed mean's expectation for Gaussian noise (so jumps of the signal, at events, are
+    left out). A sample that repeats a measurement (a held SIP) is not fresh and is left out too.
 
-    The test: the change of the mean of the last MEAN_OF samples since the last event (``hold``)
-    is outside the band when some component exceeds k sigma_i sqrt(2 / MEAN_OF), k the standard
-    normal quantile 1 - FALSE_ALARM / (2 dim): white noise alone leaves the band with probability
-    about FALSE_ALARM at a sample. Before any estimate (sigma = 0) every change is outside.
+    The test: the signal's value is the mean of its fresh samples among the last MEAN_OF samples
+    (the latest fresh one if none), of n samples; it is outside the band around its value at the last
+    event (``hold``, of n_k samples) when some component's change exceeds
+    z sigma_i sqrt(1/n + 1/n_k), z the standard normal quantile 1 - FALSE_ALARM / (2 dim): white noise
+    alone leaves the band with probability about FALSE_ALARM at a sample. Before any estimate
+    (sigma = 0) every change is outside.
 
     Parameters
     ----------
@@ -62,24 +66,32 @@ class NoiseBand:
 
     def __init__(self, dim: int):
         self.dim = dim
-        self._recent: deque = deque(maxlen=MEAN_OF)
+        self._k = 0  # samples seen
+        self._recent: deque = deque()  # (sample number, value) of the fresh samples of the last MEAN_OF
+        self._last: deque = deque(maxlen=2)  # the two fresh samples before this one
         self._fifo = [deque() for _ in range(dim)]  # d^2 in arrival order
         self._sorted: list[list[float]] = [[] for _ in range(dim)]  # the same, sorted
-        self._held: tuple | None = None  # the mean at the last event
-        self._k = NormalDist().inv_cdf(1.0 - FALSE_ALARM / (2.0 * dim)) * math.sqrt(2.0 / MEAN_OF)
+        self._held: tuple | None = None  # (mean, its number of samples) at the last event
+        self._z = NormalDist().inv_cdf(1.0 - FALSE_ALARM / (2.0 * dim))
 
-    def observe(self, s: Sequence[float]) -> None:
-        """Take the signal's sample of this step."""
-        if len(self._recent) >= 2:
-            a, b = self._recent[-2], self._recent[-1]
-            for i in range(self.dim):
-                d2 = (a[i] - 2.0 * b[i] + s[i]) ** 2
-                fifo, srt = self._fifo[i], self._sorted[i]
-                fifo.append(d2)
-                insort(srt, d2)
-                if len(fifo) > WINDOW:
-                    del srt[bisect_left(srt, fifo.popleft())]
-        self._recent.append(tuple(s))
+    def observe(self, s: Sequence[float], fresh: bool = True) -> None:
+        """Take the signal's sample of this step; ``fresh``: it carries a new measurement."""
+        self._k += 1
+        if fresh:
+            s = tuple(s)
+            if len(self._last) == 2:
+                a, b = self._last
+                for i in range(self.dim):
+                    d2 = (a[i] - 2.0 * b[i] + s[i]) ** 2
+                    fifo, srt = self._fifo[i], self._sorted[i]
+                    fifo.append(d2)
+                    insort(srt, d2)
+                    if len(fifo) > WINDOW:
+                        del srt[bisect_left(srt, fifo.popleft())]
+            self._last.append(s)
+            self._recent.append((self._k, s))
+        while len(self._recent) > 1 and self._recent[0][0] <= self._k - MEAN_OF:
+            self._recent.popleft()
 
     def sigma(self) -> tuple[float, ...]:
         """The estimated noise standard deviation of each component (signal units)."""
@@ -89,23 +101,28 @@ class NoiseBand:
             out.append(math.sqrt(sum(srt[:keep]) / keep / (6.0 * _TRIMMED_MEAN)) if keep else 0.0)
         return tuple(out)
 
-    def half_widths(self) -> tuple[float, ...]:
-        """The band's half-width on each component (signal units)."""
-        return tuple(self._k * s for s in self.sigma())
+    def half_widths(self, n_held: int | None = None) -> tuple[float, ...]:
+        """The band's half-width on each component (signal units), for a change from a mean of
+        ``n_held`` samples (default: as many as the present mean's) to the present mean."""
+        n = max(1, len(self._recent))
+        scale = self._z * math.sqrt(1.0 / n + 1.0 / (n_held or n))
+        return tuple(scale * s for s in self.sigma())
 
     def mean(self) -> tuple[float, ...]:
+        """The signal's present value: the mean of its recent fresh samples (module docstring)."""
         n = len(self._recent)
-        return tuple(sum(r[i] for r in self._recent) / n for i in range(self.dim))
+        return tuple(sum(r[i] for _, r in self._recent) / n for i in range(self.dim))
 
     def outside(self) -> bool:
         """The mean has left the band around its value at the last event (always, before one)."""
         if self._held is None:
             return True
-        return any(abs(m - h) > w for m, h, w in zip(self.mean(), self._held, self.half_widths()))
+        held, n_held = self._held
+        return any(abs(m - h) > w for m, h, w in zip(self.mean(), held, self.half_widths(n_held)))
 
     def hold(self) -> None:
         """An event: changes are measured from the present mean on."""
-        self._held = self.mean()
+        self._held = (self.mean(), len(self._recent))
 
 
 def norm(v: Sequence[float]) -> float:
@@ -125,7 +142,12 @@ class TriggerRule:
     rate : lambda of the dynamic form [1/s]
 
     ``held_back`` is the largest |e| at which J alone would have fired but the margin held the
-    event back: the eps of the practical-stability bound in docs/robust-triggering.md.
+    event back: the eps of the practical-stability bound (R2) in docs/robust-triggering.md.
+
+    Use per sample: ``take`` the signal, decide with ``fires``, and call ``sent`` when the sample
+    was an event, whatever made it one (this rule, the other condition of the same trigger, a
+    first or forced transmission). The dynamic variable takes each sample's J, or J with the error
+    reset where the sample was an event, at the next sample's decision.
     """
 
     def __init__(self, form: str = "thesis", margin: float | str = "auto", dim: int = 1, dt: float = 0.02,
@@ -134,26 +156,31 @@ class TriggerRule:
         self.band = NoiseBand(dim) if form != "thesis" and margin == "auto" else None
         self.eta = 0.0  # the dynamic variable [units of J times s]
         self.held_back = 0.0
+        self._last: tuple[float, float] | None = None  # (J, J reset) of the previous sample
+        self._event = False  # the previous sample was an event
 
-    def take(self, s: Sequence[float]) -> tuple[float, ...]:
-        """Take this sample's value of the signal (every sample, before ``fires``); the value to
-        decide on: with an automatic margin the mean of the last MEAN_OF samples, else s itself."""
+    def take(self, s: Sequence[float], fresh: bool = True) -> tuple[float, ...]:
+        """Take this sample's value of the signal (every sample, before ``fires``); ``fresh``: it
+        comes from a measurement the previous sample did not have (a held SIP does not). The value to
+        decide on: with an automatic margin the band's mean of the recent fresh samples, else s."""
         if self.band is None:
             return tuple(s)
-        self.band.observe(s)
+        self.band.observe(s, fresh)
         return self.band.mean()
 
     def fires(self, j: float, j_reset: float, e: Sequence[float]) -> bool:
         """Decide on J = ``j`` (the thesis's condition is j > 0) with the error e; ``j_reset`` is J
-        once the error is reset by an event (for the dynamic variable)."""
+        with the error reset (as after an event)."""
+        if self.form == "dynamic" and self._last is not None:
+            previous = self._last[1] if self._event else self._last[0]
+            self.eta = max(0.0, self.eta - self.dt * (self.rate * self.eta + previous))
+        self._last, self._event = (j, j_reset), False
         if self.form == "thesis":
             return j > 0.0
         due = j > (self.eta / self.theta if self.form == "dynamic" else 0.0)
         fire = due and self._outside(e)
         if due and not fire:
             self.held_back = max(self.held_back, norm(e))
-        if self.form == "dynamic":
-            self.eta = max(0.0, self.eta - self.dt * (self.rate * self.eta + (j_reset if fire else j)))
         return fire
 
     def _outside(self, e: Sequence[float]) -> bool:
@@ -162,7 +189,8 @@ class TriggerRule:
         return self.margin == 0 or norm(e) > self.margin
 
     def sent(self) -> None:
-        """An event (this rule's or another reason's): the error restarts from zero."""
+        """This sample was an event: the error restarts from zero."""
+        self._event = True
         if self.band is not None:
             self.band.hold()
 
@@ -177,6 +205,12 @@ class TriggerForm:
     dt: float = 0.02
     theta: float = 2.0
     rate: float = 2.0
+
+    @classmethod
+    def of(cls, run: dict, dt: float) -> "TriggerForm":
+        """The form a run's keys (KEYS, with their defaults) give, at sampling period dt [s]."""
+        v = {k: run.get(k, default) for k, default in KEYS.items()}
+        return cls(v["trigger_form"], v["trigger_margin"], dt, v["dynamic_theta"], v["dynamic_rate"])
 
     def rule(self, dim: int) -> TriggerRule:
         """A fresh rule for a condition whose signal has ``dim`` components."""

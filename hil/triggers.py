@@ -64,15 +64,16 @@ class LyapunovTrigger:
     def __post_init__(self) -> None:
         self.rule = self.form.rule(2)
 
-    def evaluate(self, e: Sequence[float], out: LawOutput) -> LyapunovDecision:
-        """Decide for the measurement error e = u - u^ET [input units] and the law's current output."""
+    def evaluate(self, e: Sequence[float], out: LawOutput, fresh: bool = True) -> LyapunovDecision:
+        """Decide for the measurement error e = u - u^ET [input units] and the law's current output;
+        ``fresh``: u comes from a measurement the previous evaluation did not have."""
         j0 = out.z2g[0] ** 2 + out.z2g[1] ** 2 - 2.0 * self.zeta * error_form(out.err, self.c1, self.c2)
         j = e[0] ** 2 + e[1] ** 2 + j0
-        self.rule.take(out.u)
+        self.rule.take(out.u, fresh)
         return LyapunovDecision(self.rule.fires(j, j0, e), j, j0)
 
     def sent(self) -> None:
-        """The command was sent: u^ET = u from now on."""
+        """The command was sent (whatever made it so): u^ET = u from now on."""
         self.rule.sent()
 
 
@@ -122,6 +123,7 @@ class SensorTrigger:
     lipschitz: float = 1.0
     form: TriggerForm = TriggerForm()
     _held: tuple | None = field(default=None, init=False, repr=False)
+    _measured: tuple | None = field(default=None, init=False, repr=False)  # the last sample's (q, nu)
     rules: tuple[TriggerRule, TriggerRule] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -131,9 +133,12 @@ class SensorTrigger:
         """Forget the held event: the next sample is an event."""
         self._held = None
 
-    def _take(self, signals: tuple[Vec, Vec]) -> tuple[Vec, Vec]:
-        """The two conditions' signals of this sample, as their rules decide on them."""
-        return self.rules[0].take(signals[0]), self.rules[1].take(signals[1])
+    def _take(self, q: Sequence[float], nu: Sequence[float], signals: tuple[Vec, Vec]) -> tuple[Vec, Vec]:
+        """The two conditions' signals of the sample (q, nu), as their rules decide on them (a
+        sample equal to the last one, a held SIP, brings no new measurement)."""
+        fresh = (tuple(q), tuple(nu)) != self._measured
+        self._measured = (tuple(q), tuple(nu))
+        return self.rules[0].take(signals[0], fresh), self.rules[1].take(signals[1], fresh)
 
     def _decide(self, errors: tuple[Vec, Vec] | None, bounds) -> bool:
         """With a held event (``errors`` given), fire iff either condition fires (``bounds()``
@@ -171,7 +176,7 @@ class TrackingErrorHoldTrigger(SensorTrigger):
               u: Sequence[float]) -> bool:
         """Evaluate at the current sample; on an event, hold its error variables."""
         err = self.errors(q, nu, ref, est)
-        z1, z2 = self._take((err.z1, err.z2))
+        z1, z2 = self._take(q, nu, (err.z1, err.z2))
         err = err._replace(z1=z1, z2=z2)
         errors = None
         if self._held is not None:
@@ -204,7 +209,7 @@ class StateErrorTrigger(SensorTrigger):
               u: Sequence[float]) -> bool:
         """Evaluate at the current sample; on an event, hold the sampled state."""
         err = self.errors(q, nu, ref, est)
-        qs, nus = self._take((q, nu))
+        qs, nus = self._take(q, nu, (q, nu))
         errors, nuk = None, None
         if self._held is not None:
             qk, nuk = self._held

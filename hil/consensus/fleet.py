@@ -219,7 +219,7 @@ class Follower:
                                     run.displacements)
             if run.compensation == "predictor":
                 ref = extrapolated(ref, run.tau)
-            out, decision, send = c.decide(x, ref)
+            out, decision, send = c.decide(x, ref, self.sensor.fresh)
             if send:
                 self._line.append((k + self._delay, c.u_et))
                 self.trace.events.append(k)
@@ -233,19 +233,9 @@ class Follower:
         self._integrate(k * run.dt)
 
     def _integrate(self, t0: float) -> None:
-        """The plant over [t0, t0 + dt] under the applied input, split at the sensors' SIPs (taken then)."""
-        rhs, u, dt = self.run.robot.rhs, self._applied, self.run.dt
-        t, end, at_end = t0, t0 + dt, False
-        for sip in self.sensor.sip_times(t0, end):
-            if sip < end - 1e-9:
-                self.x = rk4(rhs, t, self.x, u, sip - t)
-                t = sip
-                self.sensor.capture(self.x)
-            else:
-                at_end = True
-        self.x = rk4(rhs, t, self.x, u, dt if t == t0 else end - t)
-        if at_end:
-            self.sensor.capture(self.x)
+        """The plant over [t0, t0 + dt] under the applied input (the sensors take their SIPs within)."""
+        rhs, u = self.run.robot.rhs, self._applied
+        self.x = self.sensor.integrate(t0, self.run.dt, self.x, lambda t, x, h: rk4(rhs, t, x, u, h))
 
     def figures(self, leader: Sequence[Vec]) -> tuple[dict, list[dict]]:
         """This follower's figures (an entry of ``agents``) and its in-links' (of ``links``), given

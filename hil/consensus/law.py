@@ -116,16 +116,17 @@ class ConsensusController:
         self._trigger = LyapunovTrigger(self.zeta, tuple(w * w * c for c in self.c1), self.c2, self.form)
         self.compensator = AuxiliaryCompensator(self.kappa1) if self.compensate else None
 
-    def decide(self, x: Sequence[float], ref: RefSample) -> tuple[LawOutput, LyapunovDecision, bool]:
+    def decide(self, x: Sequence[float], ref: RefSample, fresh: bool = True) -> tuple[LawOutput, LyapunovDecision, bool]:
         """Evaluate the law at the follower's state x against r_i; whether to send (J > 0, or
-        the first command, or every step when time-triggered). The sent command is ``u_et``."""
+        the first command, or every step when time-triggered). The sent command is ``u_et``;
+        ``fresh``: x comes from a measurement the previous step did not have."""
         q, nu = x[:3], x[3:]
         c = self.compensator
         if c is None:
             out = self._law.control(q, nu, ref, coupling=self._coupling)
         else:
             out = self._law.control(q, nu, ref, c.eta1, c.eta2, c.eta1_dot(q[2]), coupling=self._coupling)
-        decision = self._trigger.evaluate((out.u[0] - self.u_et[0], out.u[1] - self.u_et[1]), out)
+        decision = self._trigger.evaluate((out.u[0] - self.u_et[0], out.u[1] - self.u_et[1]), out, fresh)
         send = decision.fire or not self.sent or self.time_triggered
         if send:
             self.u_et, self.sent = out.u, True

@@ -14,19 +14,18 @@ from typing import Any, Iterable
 
 from hil.consensus.fleet import FleetRun
 from hil.consensus.graph import LeaderFollowerGraph
-from hil.descriptor import ConfigError, _choice, _number, _suggest, validate_sensing, validate_trigger
+from hil.descriptor import ConfigError, _choice, _number, _suggest, trigger_form, validate_sensing
 from hil.scenarios import parts
 from hil.models import TorqueRobot
 from hil.references import Circle
-from hil.regularisation import TriggerForm
+from hil.regularisation import KEYS as TRIGGER_KEYS
 from netem.spec import parse
 
 KIND = "consensus"
 HEADER_KEYS = {"name", "title", "source", "table", "kind", "defaults", "runs"}
 SENSING = {"sensing": "ideal", "sensor_noise": [0.0] * 5, "sip_period": 0.1, "odometry_drift": [0.0, 0.0]}
-TRIGGER = {"trigger_form": "thesis", "trigger_margin": "auto", "dynamic_theta": 2.0, "dynamic_rate": 2.0}
 RUN_KEYS = {"label", "mode", "T", "dt", "zeta", "tau", "compensation", "seed", "netem", "plant", "gains", "leader",
-            "graph", "followers", "formation", "thesis", *SENSING, *TRIGGER}
+            "graph", "followers", "formation", "thesis", *SENSING, *TRIGGER_KEYS}
 NESTED = ("plant", "gains", "leader", "graph", "formation")
 PLANT_KEYS = {"m", "r", "b", "d", "I", "u_max"}
 GAINS = {"c1": (0.5, 0.5, 1.0), "c2": (2.0, 2.0), "kappa1": 2.0}
@@ -162,16 +161,13 @@ def _run(name: str, run: dict, where: str) -> FleetRun:
         _number("formation.radius", radius, 0.0, closed=True)
         sensing = {k: run.get(k, v) for k, v in SENSING.items()}
         validate_sensing(*sensing.values())
-        trigger = {k: run.get(k, v) for k, v in TRIGGER.items()}
-        validate_trigger(*trigger.values(), dt)
+        trigger = trigger_form(run, dt)
     except ValueError as exc:  # ConfigError, and netem's spec errors
         raise ConfigError(f"{where}: {exc}") from None
     return FleetRun(name, str(run.get("label", mode)), mode, graph, robot, leader, poses,
                     formation(graph.size, radius), c1, c2, kappa1, zeta, tau, compensation, T, dt, netem, seed,
                     sensing["sensing"], tuple(map(float, sensing["sensor_noise"])), float(sensing["sip_period"]),
-                    tuple(map(float, sensing["odometry_drift"])), TriggerForm(
-                        trigger["trigger_form"], trigger["trigger_margin"], dt, trigger["dynamic_theta"],
-                        trigger["dynamic_rate"]))
+                    tuple(map(float, sensing["odometry_drift"])), trigger)
 
 
 def _graph(value: Any) -> LeaderFollowerGraph:

@@ -17,22 +17,21 @@ from typing import Any, Iterable
 import numpy as np
 
 from hil import metrics
-from hil.descriptor import ConfigError, _suggest, validate_trigger
-from hil.regularisation import TriggerForm
+from hil.descriptor import ConfigError, _suggest, trigger_form
+from hil.regularisation import KEYS as TRIGGER_KEYS, TriggerForm
 from hil.scenarios import parts, thesis_figures
 from hil.strict_feedback.etac import BacksteppingETAC
 from hil.strict_feedback.etsmc import SlidingModeScheme
 from hil.strict_feedback.loop import LoopResult, delay_steps, simulate
 from hil.strict_feedback.plants import CylindricalArm, SingleLinkManipulator
-from hil.strict_feedback.sensor_etac import FORMS, SensorSideETAC, SensorTrigger
+from hil.strict_feedback.sensor_etac import BOUNDS, SensorSideETAC, SensorTrigger
 from hil.strict_feedback.state_predictor import CORRECTIONS, PredictorETAC
 from hil.strict_feedback.xing import XingScheme
 
 KIND = "strict-feedback"
 HEADER_KEYS = {"name", "title", "source", "table", "kind", "defaults", "runs"}
-TRIGGER = {"trigger_form": "thesis", "trigger_margin": "auto", "dynamic_theta": 2.0, "dynamic_rate": 2.0}
 RUN_KEYS = {"label", "plant", "scheme", "T", "dt", "x0", "tau", "zeta", "compensation", "uncertainty",
-            "sensor_trigger", "correction", "gains", "thesis", "sensor_noise", "seed", *TRIGGER}
+            "sensor_trigger", "correction", "gains", "thesis", "sensor_noise", "seed", *TRIGGER_KEYS}
 THESIS_KEYS = {"events", "stabilization_error", "iet_min", "iet_max", "iet_mean"}
 # per plant: its schemes, compensations and gains (defaults from sections 2.4, 3.4 and Appendix A.1)
 PLANTS: dict[str, dict[str, Any]] = {
@@ -191,13 +190,12 @@ def _run(name: str, run: dict, where: str) -> BenchmarkRun:
     uncertainty = run.get("uncertainty", plant == "manipulator")
     if not isinstance(uncertainty, bool):
         raise ConfigError(f"{where}: uncertainty must be true or false, got {uncertainty!r}")
-    form = _choice(where, "sensor_trigger", run.get("sensor_trigger", "product"), FORMS)
+    form = _choice(where, "sensor_trigger", run.get("sensor_trigger", "product"), BOUNDS)
     correction = _choice(where, "correction", run.get("correction", "exponential"), CORRECTIONS)
     gains = _gains(where, spec["gains"], run.get("gains", {}))
     _physical(where, plant, gains)
-    trigger = {k: run.get(k, v) for k, v in TRIGGER.items()}
     try:
-        validate_trigger(*trigger.values(), dt)
+        trigger = trigger_form(run, dt)
     except ConfigError as exc:
         raise ConfigError(f"{where}: {exc}") from None
     noise = run.get("sensor_noise", [0.0] * spec["states"])
@@ -216,9 +214,7 @@ def _run(name: str, run: dict, where: str) -> BenchmarkRun:
     if plant == "manipulator" and scheme.startswith("xing") and compensation != "none":
         raise ConfigError(f"{where}: Xing et al.'s controller has no delay compensation (compensation = 'none')")
     return BenchmarkRun(name, str(run.get("label", scheme)), plant, scheme, T, dt, x0, tau, zeta, compensation,
-                        uncertainty, form, correction, gains,
-                        TriggerForm(trigger["trigger_form"], trigger["trigger_margin"], dt, trigger["dynamic_theta"],
-                                    trigger["dynamic_rate"]), noise, seed)
+                        uncertainty, form, correction, gains, trigger, noise, seed)
 
 
 def _gains(where: str, defaults: dict, given: Any) -> dict:
@@ -293,8 +289,8 @@ def scheme_for(run: BenchmarkRun):
         trigger = SensorTrigger(C1, C2, run.zeta, g["theta_star"], g["g_star"], run.sensor_trigger, g["L"], run.trigger)
         return arm.f, SensorSideETAC(model.phi, g["theta0"], np.diag(g["G0"]), trigger, g["gamma1"], g["gamma2"],
                                      run.dt, tuple(g["g_box"]), time_triggered=tt)
-    trigger = SensorTrigger(C1, C2, run.zeta, float(np.linalg.norm(model.theta)), form=run.sensor_trigger, L=g["L"],
-                            robust=run.trigger)
+    trigger = SensorTrigger(C1, C2, run.zeta, float(np.linalg.norm(model.theta)), bound=run.sensor_trigger, L=g["L"],
+                            form=run.trigger)
     tau_sc, tau_ca = run.delays
     return arm.f, PredictorETAC(model, trigger, tau_sc, tau_ca, run.dt, run.compensation == "predictor",
                                 g["K1"], g["K2"], run.correction, time_triggered=tt)
@@ -337,7 +333,8 @@ def figures(run: BenchmarkRun, r: LoopResult, scheme) -> dict:
         "ise": sum(e * e for e in err) * run.dt, "max_err_first_half": first, "max_err_second_half": second,
         "max_heading_err_first_half": None, "max_heading_err_second_half": None, "l2_u": metrics.l2_norm(r.u),
         "iet_min": iet_min, "iet_mean": iet_mean, "iet_max": iet_max, "consecutive_events": metrics.consecutive(r.events),
-        "sensing": "ideal", "trigger_form": run.trigger.name, "trigger_margin": run.trigger.margin,
+        "sensing": "ideal", "trigger_form": run.trigger.name if run.scheme == "etac" else None,
+        "trigger_margin": run.trigger.margin if run.scheme == "etac" else None,
         "sigma_modification": None, "estimates": None, "margin_held_back": None,
         "j_positive_steps": getattr(scheme, "j_positive_steps", None),
         "projection_steps": getattr(scheme, "projection_steps", None),

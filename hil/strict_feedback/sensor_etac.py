@@ -18,7 +18,7 @@ jumps by assumption, and ``bench/cylindrical_sweep.py`` measures them. Departure
 printed equations (docs/errata.md, chapter 3): (3.23) and (3.62) square that bound with Young's
 inequality, and with |C1| >= 2 zeta |gamma|^2 alone is larger than 2 zeta S
 (|gamma| >= |C1| |Z1| + (|C2| + 1) |Z2|), so the printed J is positive at every sample: the
-default is the product form above (the printed one stays as ``form="printed"``). The
+default is the product form above (the printed one stays as ``bound="printed"``). The
 Lipschitz bound L |e| of Assumption 2 (3.3) is evaluated as |Phi(X) - Phi(X^ET)|, which the
 sensor has: the arm's Phi is not globally Lipschitz, so no constant L makes the printed bound
 true. The estimates move between events, so the controller recomputes u at every sample from
@@ -37,7 +37,7 @@ import numpy as np
 from hil.regularisation import TriggerForm, TriggerRule
 from hil.strict_feedback.loop import Decision
 
-FORMS = ("product", "printed")
+BOUNDS = ("product", "printed")
 
 
 def _norm(m: np.ndarray) -> float:
@@ -68,10 +68,10 @@ class SensorTrigger:
     zeta : the trigger parameter, in (0, 1)
     theta_star : Theta*, a bound on |Theta| (Assumption 3); |Theta| itself when it is known
     g_star : G*, a bound on |G| (Assumption 3); unused when the parameters are known
-    form : "product" (the bound of (3.18) / (3.61) itself; the default) or "printed" ((3.23) /
+    bound : "product" (the bound of (3.18) / (3.61) itself; the default) or "printed" ((3.23) /
         (3.62), which fires at every sample)
     L : Assumption 2's Lipschitz constant, used by the printed form only
-    robust : the decision's form (hil.regularisation; default: J > 0 as printed), with the state
+    form : the decision's form (hil.regularisation; default: J > 0 as printed), with the state
         as the noise band's signal (``decide``)
     """
 
@@ -80,15 +80,15 @@ class SensorTrigger:
     zeta: float
     theta_star: float
     g_star: float = 0.0
-    form: str = "product"
+    bound: str = "product"
     L: float = 1.0
-    robust: TriggerForm = TriggerForm()
+    form: TriggerForm = TriggerForm()
     rule: TriggerRule = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        self.rule = self.robust.rule(self.C1.shape[0] * 2)
-        if self.form not in FORMS:
-            raise ValueError(f"trigger form {self.form!r} is not one of {', '.join(FORMS)}")
+        self.rule = self.form.rule(self.C1.shape[0] * 2)
+        if self.bound not in BOUNDS:
+            raise ValueError(f"trigger bound {self.bound!r} is not one of {', '.join(BOUNDS)}")
         if not 0.0 < self.zeta < 1.0:
             raise ValueError(f"zeta={self.zeta!r} must be in (0, 1)")
         self._c1, self._c2 = (float(np.linalg.norm(c, 2)) for c in (self.C1, self.C2))  # spectral
@@ -115,7 +115,7 @@ class SensorTrigger:
         e = _norm(x - x_et)
         phi_et = phi(x_et)
         gamma = self.gamma(z1, z2, phi_et, estimates)
-        if self.form == "printed":
+        if self.bound == "printed":
             gamma += self.L * self.theta_star * _norm(z2)
             return e * e - 2.0 * self.margin(z1, z2) + gamma * gamma
         lipschitz = self.theta_star * _norm(z2) * _norm(phi(x) - phi_et)
@@ -124,15 +124,14 @@ class SensorTrigger:
     def decide(self, x: np.ndarray, x_et: np.ndarray | None, phi: Callable,
                estimates: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> tuple[bool, float]:
         """(send, J) at the plant's measured state x against the held x_et (None: no state sent
-        yet, an event), in the ``robust`` form: J is taken at the state the rule decides on (its
-        short mean with an automatic margin), and the error is that state minus x_et."""
+        yet, an event), in the trigger's form: J is taken at the state the rule decides on (its
+        short mean with an automatic margin), the error is that state minus x_et (the state the
+        controller holds); the caller calls ``rule.sent()`` on every event."""
         xs = np.array(self.rule.take(x))
         if x_et is None:
             return True, np.inf
         J = self.J(xs, x_et, phi, estimates)
-        z1, z2 = errors(x_et, x_et, self.C1)
-        return self.rule.fires(J, -self.margin(z1, z2), xs - x_et), J
-
+        return self.rule.fires(J, self.J(x_et, x_et, phi, estimates), xs - x_et), J
 
 @dataclass
 class SensorSample:

@@ -178,6 +178,7 @@ class ArcosAdapter(RobotAdapter):
         self.counts: Counter = Counter()
         self.identity = ("", "", "")
         self.config: dict | None = None
+        self._accelerations: tuple[float, ...] | None = None  # what the robot has (None: unknown)
         self.sip_cycle = 0.1  # [s] until CONFIG says otherwise
         self.watchdog = 2.0  # [s]
         self._limits = FALLBACK_LIMITS  # [mm/s], [deg/s]
@@ -413,6 +414,7 @@ class ArcosAdapter(RobotAdapter):
 
     def _on_config(self, config: dict) -> None:
         self.config = config
+        self._accelerations = self._config_accelerations()
         if config["sip_cycle"]:
             self.sip_cycle = config["sip_cycle"] / 1000.0
         if config["watchdog"]:
@@ -447,8 +449,11 @@ class ArcosAdapter(RobotAdapter):
             log.warning("the robot's SIP cycle (%.0f ms) is longer than the run's dt (%.0f ms): each sample "
                         "takes the latest SIP", 1e3 * self.sip_cycle, 1e3 * desc.dt)
         self.reset(desc.initial_pose)
-        if desc.sensing == "arcos":  # the run names the robot's acceleration profile: the robot takes it
-            self.set_accelerations(desc.accel)
+        # a run with arcos sensing names the robot's acceleration profile; any other run has the
+        # robot's own, as its CONFIG reported them at connect
+        wanted = tuple(desc.accel) if desc.sensing == "arcos" else self._config_accelerations()
+        if wanted is not None and wanted != self._accelerations:
+            self.set_accelerations(wanted)
         self.counts.clear()  # status() reports each run's figures
         self.rx.counts.clear()
         return self
@@ -510,6 +515,15 @@ class ArcosAdapter(RobotAdapter):
         with self._write_lock:
             self._write(P.command(P.SETA, values[0]) + P.command(P.SETA, -values[1])
                         + P.command(P.SETRA, values[2]) + P.command(P.SETRA, -values[3]))
+        self._accelerations = tuple(accel)
+
+    def _config_accelerations(self) -> tuple[float, ...] | None:
+        """The accelerations CONFIG reported (as ``set_accelerations`` takes them), None if any is 0."""
+        c = self.config or {}
+        raw = [c.get(k, 0) for k in ("trans_accel", "trans_decel", "rot_accel", "rot_decel")]
+        if not all(raw):
+            return None
+        return raw[0] / 1000.0, raw[1] / 1000.0, math.radians(raw[2]), math.radians(raw[3])
 
     def fault(self) -> str | None:
         """Why the robot is out of reach (a broken link, no SIP lately, a dead reader), or None."""

@@ -80,25 +80,13 @@ class TwinAdapter(RobotAdapter):
 
     def advance(self, dt: float) -> None:
         n = max(1, math.ceil(dt / self.plant_step - 1e-9))
-        sips = list(self.sensor.sip_times(self.t, self.t + dt))
-        if not self._ramped() and not sips:
+        if not self._ramped() and self.sensor.sensing == "ideal":
             self.x = rk4(self.model.rhs, self.t, self.x, self.u, dt, n)
         else:
-            h = dt / n
-            for i in range(n):
-                start, end = self.t + i * h, self.t + (i + 1) * h
-                while sips and sips[0] < end - 1e-9:  # a SIP inside this substep: integrate up to it
-                    self._integrate(start, sips[0] - start)
-                    self.sensor.capture(self.x)
-                    start = sips.pop(0)
-                self._integrate(start, h if start == self.t + i * h else end - start)
-                if sips and sips[0] <= end + 1e-9:
-                    self.sensor.capture(self.x)
-                    sips.pop(0)
+            self.x = self.sensor.integrate(self.t, dt, self.x, self._step, n)
         self.t += dt
 
-    def _integrate(self, t: float, h: float) -> None:
-        """Let h [s] pass from t: the inputs move along their ramps, the plant follows (one RK4 step)."""
-        if h > 1e-12:
-            self.u = tuple(r.toward(u, goal, h) for u, goal, r in zip(self.u, self.target, self.ramps))
-            self.x = rk4(self.model.rhs, t, self.x, self.u, h)
+    def _step(self, t: float, x: Vec, h: float) -> Vec:
+        """x after h [s] from t: the inputs move along their ramps, the plant follows (one RK4 step)."""
+        self.u = tuple(r.toward(u, goal, h) for u, goal, r in zip(self.u, self.target, self.ramps))
+        return rk4(self.model.rhs, t, x, self.u, h)

@@ -78,7 +78,7 @@ def _decisions(desc):
                                                            "sensor_trigger": "literal"})])
 def test_a_zero_margin_gives_the_thesis_forms_decisions(name, changes):
     for spec in scenarios.load(name).runs:
-        base = {**spec.descriptor.to_dict(), **changes, "T": 10.0, "sigma_modification": 0}
+        base = {**spec.descriptor.to_dict(), **changes, "T": 10.0}  # sigma "auto": none with a zero margin
         if base["mode"] == "tt":
             continue
         thesis = RunDescriptor.from_dict({**base, "trigger_form": "thesis"})
@@ -111,9 +111,9 @@ def _recorded_run(desc):
     trigger, law, records = controller.trigger, controller.law, []
     evaluate = trigger.evaluate
 
-    def recording(e, out):
-        eta = trigger.rule.eta  # the dynamic variable the decision compares with
-        d = evaluate(e, out)
+    def recording(e, out, fresh=True):
+        d = evaluate(e, out, fresh)
+        eta = trigger.rule.eta  # the dynamic variable the decision compared with
         w = (d.j0 - out.z2g[0] ** 2 - out.z2g[1] ** 2) / (-2.0 * trigger.zeta)
         fired = d.fire or controller.seq == 0
         records.append((w, math.hypot(*out.z2g), 0.0 if fired else math.hypot(*e),
@@ -167,9 +167,32 @@ def test_every_run_reports_its_sensing_form_and_estimates_every_10_s():
 
 
 def test_figures_are_of_the_true_pose_not_of_the_measurement():
-    desc = RunDescriptor.from_dict({"T": 0.2, "sensor_noise": [0.5, 0.5, 0.5, 0.5, 0.5]})
+    desc = RunDescriptor.from_dict({"T": 2.0, "sensor_noise": [0.5, 0.5, 0.5, 0.5, 0.5]})
     transport = InMemoryTransport({keys.state("r1"): desc.channel("sc"), keys.cmd("r1"): desc.channel("ca")})
     twin = TwinAdapter.for_run(desc)
-    robot = RobotAgent(desc, twin, transport)
-    robot.sample(0)
-    assert robot.trace.q[-1] == twin.truth()[0] == tuple(desc.initial_pose)
+    robot, controller = RobotAgent(desc, twin, transport), ControllerAgent(desc, transport)
+    for k in range(desc.steps):
+        robot.sample(k)
+        assert robot.trace.q[-1] == twin.truth()[0]
+        controller.step(k)
+        robot.actuate(k)
+
+
+def test_a_long_run_takes_each_sip_once():
+    from hil.patrolbot import Sensor
+
+    desc = RunDescriptor.from_dict({"sensing": "arcos", "sip_period": 0.02})
+    twin = TwinAdapter.for_run(desc)
+    captures = []
+    sensor = twin.sensor
+    capture = sensor.capture
+    sensor.capture = lambda x: (captures.append(twin.t), capture(x))  # count the SIPs as they are taken
+    for _ in range(30000):  # 600 s of 20 ms steps: a clock summed from dt drifts by more than 1e-9 s
+        twin.advance(0.02)
+    assert len(captures) == 30000 and isinstance(sensor, Sensor)
+
+
+def test_with_sips_slower_than_dt_the_robust_form_still_tracks():
+    tt, thesis, robust = _robust(_run("ch5-lemniscate-noisy", [("sip_period", 0.1)]))
+    assert robust["usage_actuator_pct"] < thesis["usage_actuator_pct"]
+    assert robust["max_err_second_half"] <= 1.3 * tt["max_err_second_half"]

@@ -94,7 +94,8 @@ def test_every_run_of_a_fleet_has_the_same_followers():
 
 
 def test_under_noise_the_robust_form_keeps_every_follower_under_15_pct_near_the_time_triggered_error():
-    noisy = [("sensor_noise", [0.001, 0.001, 0.002, 0.002, 0.002]), ("trigger_form", "dynamic")]
+    noisy = [("sensing", "arcos"), ("sip_period", 0.02), ("sensor_noise", [0.001, 0.001, 0.002, 0.002, 0.002]),
+             ("trigger_form", "dynamic")]
     runs = _runs("ch6-consensus", overrides=noisy)
     tt = runs["time-triggered"]["agents"]
     for label in (ETA, PREDICTOR):
@@ -102,13 +103,15 @@ def test_under_noise_the_robust_form_keeps_every_follower_under_15_pct_near_the_
             assert agent["bandwidth_usage_pct"] <= 15.0, (label, agent["id"])
             assert agent["final_error"] <= 1.3 * base["final_error"], (label, agent["id"])
     assert all(a["consecutive_events"] <= 0.05 * a["events"] for a in runs[ETA]["agents"])
-    thesis = _runs("ch6-consensus", overrides=noisy[:1])[ETA]["agents"]
+    thesis = _runs("ch6-consensus", overrides=noisy[:3])[ETA]["agents"]
     assert sum(a["events"] for a in thesis) > sum(a["events"] for a in runs[ETA]["agents"])
 
 
-def test_arcos_sensing_quantises_what_each_follower_measures():
+def test_arcos_sensing_quantises_and_holds_what_each_follower_measures():
     run = _load("ch6-consensus", overrides=[("sensing", "arcos"), ("sip_period", 0.1)]).runs[0]
     follower = fleet.Follower(run, 0)
+    follower.x = (0.1234567, -0.7654321, *follower.x[2:])  # off the millimetre grid
     first = follower.state(0)
-    follower.x = (follower.x[0] + 0.0004, *follower.x[1:])  # less than half a millimetre, within a SIP
-    assert follower.state(0).q == first.q and first.q[0] == pytest.approx(round(first.q[0] * 1000) / 1000)
+    assert first.q[:2] == pytest.approx((0.123, -0.765)) and follower.sensor.fresh
+    follower.x = (follower.x[0] + 0.05, *follower.x[1:])  # it moves, but no SIP has come since
+    assert follower.state(1).q == first.q and not follower.sensor.fresh

@@ -15,8 +15,8 @@ C1, C2 = 4.0 * np.eye(3), np.eye(3)
 GAMMA1, GAMMA2 = np.full(3, 0.1), np.full(3, 1e-4)
 
 
-def _scheme(zeta=0.8, form="product", box=(0.25, 4.0)):
-    trigger = SensorTrigger(C1, C2, zeta, theta_star=12.0, g_star=1.5, form=form)
+def _scheme(zeta=0.8, bound="product", box=(0.25, 4.0)):
+    trigger = SensorTrigger(C1, C2, zeta, theta_star=12.0, g_star=1.5, bound=bound)
     return SensorSideETAC(MODEL.phi, 0.5 * MODEL.theta, 0.8 * MODEL.G, trigger, GAMMA1, GAMMA2, DT, box, trace=[])
 
 
@@ -82,7 +82,7 @@ def test_it_stabilises_the_arm_with_few_events_and_the_printed_trigger_fires_at_
     r = simulate(ARM.f, product, X0, 25.0, DT)
     assert not r.diverged and np.linalg.norm(r.final[:3]) < 1e-3
     assert len(r.events) < 0.1 * len(r.t) and len(r.sent) == len(r.t)  # u moves with the estimates
-    printed = _scheme(form="printed")
+    printed = _scheme(bound="printed")
     p = simulate(ARM.f, printed, X0, 0.5, DT)
     assert len(p.events) == len(p.t)  # |gamma|^2 > 2 zeta S, whatever the error (ERRATA)
 
@@ -101,7 +101,7 @@ def test_a_bad_trigger_is_refused():
     with pytest.raises(ValueError, match="zeta=1.0"):
         SensorTrigger(C1, C2, 1.0, 10.0)
     with pytest.raises(ValueError, match="'young'"):
-        SensorTrigger(C1, C2, 0.5, 10.0, form="young")
+        SensorTrigger(C1, C2, 0.5, 10.0, bound="young")
 
 
 def test_j_is_the_bound_of_3_18_term_by_term():

@@ -266,3 +266,5 @@ def test_a_run_with_arcos_sensing_gives_the_robot_its_accelerations(adapter):
     a, twin = adapter
     a.for_run(RunDescriptor.from_dict({"clock": "realtime", "sensing": "arcos", "accel": [0.5, 0.6, 1.0, 2.0]}))
     assert wait_for(lambda: twin.accels == [[500, 600], [round(math.degrees(1.0)), round(math.degrees(2.0))]], 5)
+    a.for_run(RunDescriptor.from_dict({"clock": "realtime"}))  # an ideal run: the robot's own, from CONFIG
+    assert wait_for(lambda: twin.accels == [[300, 300], [100, 100]], 5)
