@@ -22,8 +22,8 @@ import subprocess
 import sys
 import time
 
-from hil.demo import free_port
-from hil.metrics import percentiles
+from hil.cli.demo import free_port
+from hil.control.metrics import percentiles
 from robot_agent.adapters.arcos import ArcosAdapter, ArcosUrl
 
 THRESHOLD = 3.0  # [mm/s] departure from the trend that counts (SIP speeds are whole or half mm/s)

@@ -21,8 +21,8 @@ import time
 
 import zenoh
 
-from hil.demo import free_port
-from hil.metrics import percentiles
+from hil.cli.demo import free_port
+from hil.control.metrics import percentiles
 
 PERIOD = 0.02
 

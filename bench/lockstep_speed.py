@@ -15,7 +15,8 @@ import subprocess
 import sys
 import time
 
-from hil import scenarios, sim
+from hil import scenarios
+from hil.mobile import sim
 
 
 def main() -> None:

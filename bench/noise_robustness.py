@@ -26,9 +26,10 @@ import argparse
 import json
 import os
 
-from hil import scenarios, sim
+from hil import scenarios
+from hil.mobile import sim
 from hil.consensus import fleet, scenario as fleet_scenario
-from hil.metrics import usage_pct
+from hil.control.metrics import usage_pct
 
 NOISE = [0.001, 0.001, 0.002, 0.002, 0.002]
 LEVELS = {

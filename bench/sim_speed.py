@@ -20,9 +20,10 @@ import time
 
 import numpy as np
 
-from hil import scenarios, sim
+from hil import scenarios
+from hil.mobile import sim
 from hil.control.backstepping import alpha1_dot, tracking_errors
-from hil.references import Lemniscate
+from hil.control.references import Lemniscate
 
 
 def real_time_factor(repeat: int) -> list[float]:

@@ -26,10 +26,11 @@ from pathlib import Path
 
 import zenoh
 
-from hil import console, keys
-from hil.zenoh_session import answers
-from hil.demo import free_port
-from hil.metrics import percentiles
+from hil.cli import console
+from hil.protocol import keys
+from hil.transport.zenoh_session import answers
+from hil.cli.demo import free_port
+from hil.control.metrics import percentiles
 
 HIL = [sys.executable, "-m", "hil.cli"]
 SCENARIO = """name = "bench-switch"

@@ -22,17 +22,17 @@ import math
 from collections import Counter, deque
 from dataclasses import dataclass, field
 
-from hil import keys, messages
-from hil.clock import at_or_before
-from hil.compensator import AuxiliaryCompensator
+from hil.protocol import keys, messages
+from hil.control.sampling import at_or_before
+from hil.control.compensator import AuxiliaryCompensator
 from hil.control.backstepping import AdaptiveBackstepping, Gains, LawOutput
-from hil.descriptor import RunDescriptor
-from hil.messages import CommandMsg, StateMsg
-from hil.patrolbot import quantised_command
-from hil.predictor import StatePredictor
-from hil.references import make_reference
+from hil.protocol.descriptor import RunDescriptor
+from hil.protocol.messages import CommandMsg, StateMsg
+from hil.control.patrolbot import quantised_command
+from hil.control.predictor import StatePredictor
+from hil.control.references import make_reference
 from hil.transport import Transport
-from hil.triggers import LyapunovTrigger, norm
+from hil.control.triggers import LyapunovTrigger, norm
 
 SENT_KEPT = 1000  # commands whose send times are kept for matching echoed sequence numbers
 ESTIMATES_EVERY = 10.0  # [s] of run time between the records of |Theta-hat| and |G-hat|

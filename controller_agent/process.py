@@ -8,7 +8,7 @@ places the robot's time axis on its own clock from the states' time stamps (no c
 synchronisation); step k lasts until robot time (k + 1) dt, and each state is taken as soon as it
 falls due, in the step it belongs to; heartbeats tell the robot agent it is alive (DESIGN.md
 section 9). Its channel queryable, ``hil/<id>/channel/controller/<session id>``, answers reads
-and takes part in live channel changes (hil.switching), which the robot agent coordinates.
+and takes part in live channel changes (hil.protocol.switching), which the robot agent coordinates.
 """
 
 from __future__ import annotations
@@ -26,13 +26,14 @@ import msgpack
 import zenoh
 
 from controller_agent.agent import ControllerAgent
-from hil import keys, metrics
-from hil.clock import RealtimeClock
-from hil.descriptor import CHANNEL_FIELDS, ConfigError, RunDescriptor
-from hil.messages import HeartbeatMsg, StateMsg, TickMsg, encode
-from hil.switching import ChannelSwitch, SwitchStalled
-from hil.zenoh_session import Presence, SessionUnavailable, answers, close_session, open_session
-from hil.zenoh_transport import ZenohTransport
+from hil.protocol import keys
+from hil.control import metrics
+from hil.transport.clock import RealtimeClock
+from hil.protocol.descriptor import CHANNEL_FIELDS, ConfigError, RunDescriptor
+from hil.protocol.messages import HeartbeatMsg, StateMsg, TickMsg, encode
+from hil.protocol.switching import ChannelSwitch, SwitchStalled
+from hil.transport.zenoh_session import Presence, SessionUnavailable, answers, close_session, open_session
+from hil.transport.zenoh_link import ZenohTransport
 
 log = logging.getLogger("hil.controller")
 OFFSET_WINDOW = 500  # states over which the real-time clock offset is the minimum
@@ -205,7 +206,7 @@ class ControllerNode:
                 "label": desc.label, **active.switch.info()}
 
     def _on_channel(self, query: zenoh.Query) -> None:
-        """Reads; and the robot agent's prepare, commit and abort of a change (hil.switching)."""
+        """Reads; and the robot agent's prepare, commit and abort of a change (hil.protocol.switching)."""
         try:
             answer = self._channel_answer(query)
         except Exception as exc:  # never let a request reach Zenoh's thread as an exception

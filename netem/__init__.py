@@ -6,6 +6,6 @@ written as netem writes them (``netem.spec.parse``). docs/netem.md has the seman
 """
 
 from netem.channel import Channel, combined_stats
-from netem.spec import Spec, parse
+from netem.spec import Spec, SpecError, parse
 
-__all__ = ["Channel", "Spec", "combined_stats", "parse"]
+__all__ = ["Channel", "Spec", "SpecError", "combined_stats", "parse"]

@@ -17,10 +17,17 @@ import math
 from collections import Counter
 from typing import Any
 
-from hil.clock import at_or_before
-from hil.metrics import percentiles
 from netem import impairments as imp
 from netem.spec import Spec, parse
+
+
+TIME_EPS = 1e-9  # [s] a message due within this of a step boundary is due at it
+
+
+def percentiles(values: list[float], qs: tuple[float, ...] = (0.5, 0.99)) -> list[float | None]:
+    """Empirical quantiles (nearest rank below) of ``values``; None where there are none."""
+    s = sorted(values)
+    return [s[min(len(s) - 1, int(q * len(s)))] if s else None for q in qs]
 
 
 class Channel:
@@ -117,7 +124,7 @@ class Channel:
     def due(self, now: float) -> list:
         """Messages whose time to send is at or before ``now`` [s], by sequence number."""
         out = []
-        while self._queue and at_or_before(self._queue[0][0], now):
+        while self._queue and self._queue[0][0] <= now + TIME_EPS:
             send, order, msg, arrival = heapq.heappop(self._queue)
             self.delays.append(send - arrival)
             out.append(msg)

@@ -16,7 +16,10 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from hil.errors import ConfigError
+
+
+class SpecError(ValueError):
+    """A netem spec that cannot be parsed; the message names the offending word."""
 
 _TIME = {"s": 1.0, "sec": 1.0, "secs": 1.0, "ms": 1e-3, "msec": 1e-3, "msecs": 1e-3,
          "us": 1e-6, "usec": 1e-6, "usecs": 1e-6}
@@ -90,9 +93,9 @@ class _Words:
         self.i = 0
         self.where = where
 
-    def error(self, message: str, word: str | None = None) -> ConfigError:
+    def error(self, message: str, word: str | None = None) -> SpecError:
         word = word if word is not None else (self.words[self.i - 1] if self.i else "")
-        return ConfigError(f"{self.where}: {message} at {word!r} (word {self.i}) in {' '.join(self.words)!r}")
+        return SpecError(f"{self.where}: {message} at {word!r} (word {self.i}) in {' '.join(self.words)!r}")
 
     def peek(self) -> str | None:
         return self.words[self.i] if self.i < len(self.words) else None
@@ -100,7 +103,7 @@ class _Words:
     def take(self, needs: str = "") -> str:
         if self.i >= len(self.words):
             after = self.words[-1] if self.words else ""
-            raise ConfigError(f"{self.where}: {after!r} needs {needs or 'a value'}, and {' '.join(self.words)!r} ends there")
+            raise SpecError(f"{self.where}: {after!r} needs {needs or 'a value'}, and {' '.join(self.words)!r} ends there")
         self.i += 1
         return self.words[self.i - 1]
 
@@ -155,7 +158,7 @@ def _probability(w: _Words, word: str, what: str) -> float:
 
 
 def parse(text: str, where: str = "netem") -> Spec:
-    """Parse a netem spec; ConfigError names the offending word."""
+    """Parse a netem spec; SpecError names the offending word."""
     w = _Words(text or "", where)
     kw: dict = {}
     while (word := w.peek()) is not None:
@@ -194,17 +197,17 @@ def parse(text: str, where: str = "netem") -> Spec:
             raise w.error("unknown word (delay, distribution, loss, duplicate, reorder, rate, limit, seed, inorder)", word)
     spec = Spec(**kw)
     if spec.distribution != "uniform" and not (spec.delay and spec.jitter):
-        raise ConfigError(f"{where}: 'distribution' needs both a delay and a jitter in {text!r}")
+        raise SpecError(f"{where}: 'distribution' needs both a delay and a jitter in {text!r}")
     if spec.reorder and not spec.delay:
-        raise ConfigError(f"{where}: 'reorder' needs a delay (reordering is not possible without one) in {text!r}")
+        raise SpecError(f"{where}: 'reorder' needs a delay (reordering is not possible without one) in {text!r}")
     if spec.gap and not spec.reorder:
-        raise ConfigError(f"{where}: 'gap' needs a reorder probability above 0% in {text!r}")
+        raise SpecError(f"{where}: 'gap' needs a reorder probability above 0% in {text!r}")
     if spec.reorder and not spec.gap:
         spec = Spec(**{**kw, "gap": 1})
     if spec.loss and spec.loss[0] == "state":
         _, p13, p31, p32, p23, p14 = spec.loss
         if p13 + p14 > 1.0 or p31 + p32 > 1.0:
-            raise ConfigError(f"{where}: loss state: p13 + p14 and p31 + p32 must each be at most 100% in {text!r}")
+            raise SpecError(f"{where}: loss state: p13 + p14 and p31 + p32 must each be at most 100% in {text!r}")
     return spec
 
 

@@ -24,11 +24,12 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 
-from hil import keys, messages, metrics
+from hil.protocol import keys, messages
+from hil.control import metrics
 from hil.control.backstepping import wrap
-from hil.descriptor import RunDescriptor
-from hil.messages import CommandMsg, StateMsg
-from hil.references import make_reference
+from hil.protocol.descriptor import RunDescriptor
+from hil.protocol.messages import CommandMsg, StateMsg
+from hil.control.references import make_reference
 from hil.transport import Transport
 from robot_agent.adapters.base import RobotAdapter
 from robot_agent.smart_sensor import SmartSensor

@@ -7,7 +7,7 @@ controller's liveliness token), runs each on the descriptor's clock, publishes i
 
 It is the pair's point of contact: ``hil/<id>/channel/robot`` answers ``hil channel`` and
 ``hil status`` for both agents (it relays its controller's answer) and coordinates a live channel
-change with the controller (hil.switching); ``hil/<id>/estop`` ends the run with the robot stopped.
+change with the controller (hil.protocol.switching); ``hil/<id>/estop`` ends the run with the robot stopped.
 
 Safety: a controller whose token goes ends the run with zero velocity; in real time, silence for
 the safety timeout or an invalid command halts the robot until a fresh valid command
@@ -30,13 +30,14 @@ from typing import Callable
 import msgpack
 import zenoh
 
-from hil import keys, metrics
-from hil.clock import RealtimeClock
-from hil.descriptor import ConfigError, RunDescriptor
-from hil.messages import CommandMsg, TickMsg
-from hil.switching import ChannelSwitch, SwitchStalled
-from hil.zenoh_session import Presence, answers, close_session, open_session
-from hil.zenoh_transport import ZenohTransport
+from hil.protocol import keys
+from hil.control import metrics
+from hil.transport.clock import RealtimeClock
+from hil.protocol.descriptor import ConfigError, RunDescriptor
+from hil.protocol.messages import CommandMsg, TickMsg
+from hil.protocol.switching import ChannelSwitch, SwitchStalled
+from hil.transport.zenoh_session import Presence, answers, close_session, open_session
+from hil.transport.zenoh_link import ZenohTransport
 from robot_agent.adapters.arcos import ArcosAdapter, ArcosUrl, RobotLost
 from robot_agent.adapters.base import RobotAdapter
 from robot_agent.adapters.twin import TwinAdapter
@@ -273,7 +274,7 @@ class RobotNode:
         return f"did not answer within {timeout:.2f} s"
 
     def _change(self, req: dict) -> dict:
-        """Coordinate a live channel change (hil.switching): prepare here and at the controller,
+        """Coordinate a live channel change (hil.protocol.switching): prepare here and at the controller,
         then commit if the controller agreed in time, else abort."""
         active, now = self._active, time.monotonic()
         expires, changes = req.get("expires"), req.get("changes")

@@ -17,8 +17,8 @@ The controller's liveliness token going, and ``hil estop``, end the run instead 
 
 from __future__ import annotations
 
-from hil.messages import CONTENT_REASONS
-from hil.zenoh_transport import ZenohTransport
+from hil.protocol.messages import CONTENT_REASONS
+from hil.transport.zenoh_link import ZenohTransport
 
 STALL = 0.25  # [s] a gap between two checks longer than this (or 3 dt) is a stall of the agent itself
 

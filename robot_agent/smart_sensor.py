@@ -9,10 +9,10 @@ from __future__ import annotations
 
 from typing import Sequence
 
-from hil.descriptor import RunDescriptor
-from hil.messages import CommandMsg
-from hil.references import RefSample
-from hil.triggers import Estimates, StateErrorTrigger, TrackingErrorHoldTrigger
+from hil.protocol.descriptor import RunDescriptor
+from hil.protocol.messages import CommandMsg
+from hil.control.references import RefSample
+from hil.control.triggers import Estimates, StateErrorTrigger, TrackingErrorHoldTrigger
 
 
 class SmartSensor:

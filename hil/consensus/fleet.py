@@ -22,14 +22,14 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import NamedTuple, Sequence
 
-from hil import metrics
+from hil.control import metrics
 from hil.consensus.graph import LeaderFollowerGraph
 from hil.consensus.law import AgentState, ConsensusController, agent_state, virtual_reference
-from hil.models import TorqueRobot, rk4
-from hil.patrolbot import Sensor
-from hil.references import Circle, RefSample
-from hil.regularisation import TriggerForm
-from hil.strict_feedback.loop import delay_steps
+from hil.control.models import TorqueRobot, rk4
+from hil.control.patrolbot import Sensor
+from hil.control.references import Circle, RefSample
+from hil.control.regularisation import TriggerForm
+from hil.control.sampling import delay_steps
 from netem.channel import Channel
 
 Vec = tuple[float, ...]
@@ -66,9 +66,9 @@ class FleetRun:
     netem : impairments of every link, as tc netem writes them
     seed : seed of the links' random streams (and of each follower's sensor noise)
     sensing, sensor_noise, sip_period, odometry_drift : what each follower's sensors report of its
-        state (hil.patrolbot.Sensor; ``arcos`` quantises and holds the measurements: the torque
+        state (hil.control.patrolbot.Sensor; ``arcos`` quantises and holds the measurements: the torque
         commands stay as they are)
-    trigger : the form of every follower's trigger (6.22) (hil.regularisation)
+    trigger : the form of every follower's trigger (6.22) (hil.control.regularisation)
     """
 
     scenario: str

@@ -11,7 +11,7 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
-from hil.descriptor import ConfigError
+from hil.protocol.descriptor import ConfigError
 
 
 @dataclass(frozen=True)

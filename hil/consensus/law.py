@@ -13,7 +13,7 @@ then chapter 4's law (hil.control.backstepping, known parameters) against r_i:
     S alpha1 = -C1 Z_i1 / w_i + r_i-dot + kappa_i eta_i1      ((6.11); least squares, as 4.21)
     u = G^-1 (-C2 Z_i2 - phi Theta + alpha1-dot - w_i S^T Z_i1)  ((6.15) with ERRATA's S^T Z_i1)
 
-with the compensation (6.4)-(6.5) (hil.compensator) and the trigger (6.22),
+with the compensation (6.4)-(6.5) (hil.control.compensator) and the trigger (6.22),
 
     J = |e|^2 - 2 zeta (Z_i1^T C1 Z_i1 + Z_i2^T C2 Z_i2) + |Z_i2^T G|^2,   e = u - u^ET.
 
@@ -30,13 +30,13 @@ import math
 from dataclasses import dataclass, field
 from typing import Mapping, NamedTuple, Sequence
 
-from hil.compensator import AuxiliaryCompensator
+from hil.control.compensator import AuxiliaryCompensator
 from hil.consensus.graph import LeaderFollowerGraph
 from hil.control.backstepping import AdaptiveBackstepping, Gains, LawOutput, wrap
-from hil.models import TorqueRobot
-from hil.references import RefSample
-from hil.regularisation import TriggerForm
-from hil.triggers import LyapunovDecision, LyapunovTrigger
+from hil.control.models import TorqueRobot
+from hil.control.references import RefSample
+from hil.control.regularisation import TriggerForm
+from hil.control.triggers import LyapunovDecision, LyapunovTrigger
 
 Vec = tuple[float, ...]
 
@@ -90,7 +90,7 @@ class ConsensusController:
     zeta : the trigger parameter of (6.22), in (0, 1)
     displacements : Delta_j of (6.8) for every follower [m, m, rad]; zeros for consensus (6.7)
     time_triggered : send every dt (the time-triggered baseline)
-    form : the trigger's form (hil.regularisation; default: (6.22) as printed)
+    form : the trigger's form (hil.control.regularisation; default: (6.22) as printed)
     """
 
     graph: LeaderFollowerGraph

@@ -29,11 +29,11 @@ from dataclasses import dataclass, field
 import msgpack
 import zenoh
 
-from hil import keys, messages
+from hil.protocol import keys, messages
 from hil.consensus.fleet import LEADER, FleetRun, Follower, figures, follower_id, leader_path, leader_state
 from hil.consensus.law import AgentState
-from hil.messages import AgentStateMsg
-from hil.zenoh_session import SessionUnavailable, close_session, open_session
+from hil.protocol.messages import AgentStateMsg
+from hil.transport.zenoh_session import SessionUnavailable, close_session, open_session
 
 log = logging.getLogger("hil.fleet")
 ASK_AFTER = 0.5  # s without an expected state before asking its sender's history

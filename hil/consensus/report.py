@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from hil.consensus.scenario import FleetScenario
-from hil.report import _cell, _grid
+from hil.tables import cell, grid
 
 # (our key, the thesis's column label)
 COLUMNS = [("events", "Number of Events"), ("bandwidth_usage_pct", "Bandwidth Usage (%)"),
@@ -22,15 +22,15 @@ def table(fleet: FleetScenario, figures: list[dict]) -> str:
         rows = []
         for i, a in enumerate(fig["agents"]):
             rows.append([f"Agent {i + 1} ({a['id']})", "yes" if a["leader_linked"] else "no",
-                         *(_cell(a[k]) for k, _ in COLUMNS), *(_cell(a[k]) for k, _ in OURS)])
+                         *(cell(a[k]) for k, _ in COLUMNS), *(cell(a[k]) for k, _ in OURS)])
             if thesis:
-                rows.append(["  thesis", "", *(_cell(thesis["agents"][i].get(k)) for k, _ in COLUMNS),
+                rows.append(["  thesis", "", *(cell(thesis["agents"][i].get(k)) for k, _ in COLUMNS),
                              *("" for _ in OURS)])
         zeta = "" if fig["zeta"] is None else f", zeta {fig['zeta']:g}"
         ended = f"; diverged at {fig['diverged_at_s']:.2f} s" if fig["diverged"] else ""
         parts += ["", f"{fig['label']} ({fig['mode']}{zeta}, compensation {fig['compensation']}, "
                       f"tau {fig['tau']:g} s{', netem ' + repr(fig['netem']) if fig['netem'] else ''}{ended})",
-                  _grid(head, rows), _links(fig["links"])]
+                  grid(head, rows), _links(fig["links"])]
     note = ("Bandwidth usage (6.28): events x dt / T x 100. Errors are distances from the follower's place:"
             " the leader's position, minus its displacement in a formation. Links carry every agent's state"
             " every dt; their transmissions are counted at the sender, before netem.")

@@ -14,11 +14,11 @@ from typing import Any, Iterable
 
 from hil.consensus.fleet import FleetRun
 from hil.consensus.graph import LeaderFollowerGraph
-from hil.descriptor import ConfigError, _choice, _number, _suggest, trigger_form, validate_sensing
+from hil.protocol.descriptor import ConfigError, _choice, _number, _suggest, trigger_form, validate_sensing
 from hil.scenarios import parts
-from hil.models import TorqueRobot
-from hil.references import Circle
-from hil.regularisation import KEYS as TRIGGER_KEYS
+from hil.control.models import TorqueRobot
+from hil.control.references import Circle
+from hil.control.regularisation import KEYS as TRIGGER_KEYS
 from netem.spec import parse
 
 KIND = "consensus"

@@ -1,7 +1,7 @@
 """Adaptive backstepping tracking control of the mobile robot (thesis chapters 4 and 5).
 
 One law serves both robot models, written on their common linear-in-parameters structure
-(``hil.models``):
+(``hil.control.models``):
 
     Z1 = q - q_r + eta1                                         (4.16) / (5.15)
     alpha1 = -S^T (C1 Z1 - q_r-dot - kappa1 eta1)               (4.21) / (5.21)
@@ -25,8 +25,8 @@ import math
 from dataclasses import dataclass, field
 from typing import NamedTuple, Sequence
 
-from hil.models import RobotModel
-from hil.references import RefSample
+from hil.control.models import RobotModel
+from hil.control.references import RefSample
 
 Vec = tuple[float, ...]
 ZERO3 = (0.0, 0.0, 0.0)

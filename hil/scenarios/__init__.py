@@ -15,8 +15,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Iterable
 
-from hil.descriptor import ConfigError, RunDescriptor, _suggest
-from hil.metrics import THESIS_FIGURES
+from hil.protocol.descriptor import ConfigError, RunDescriptor, _suggest
+from hil.control.metrics import THESIS_FIGURES
 
 HEADER_KEYS = {"name", "title", "source", "table", "defaults", "runs"}
 BENCHMARK = "strict-feedback"  # the kind of the chapter-2 and -3 benchmarks (hil.strict_feedback.benchmark)
@@ -41,6 +41,11 @@ class Scenario:
     source: str
     table: str
     runs: list[RunSpec]
+
+    @property
+    def thesis(self) -> list[dict]:
+        """The thesis's figures of each run, in run order."""
+        return [r.thesis for r in self.runs]
 
 
 def available() -> list[str]:

@@ -16,13 +16,14 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from hil import metrics
-from hil.descriptor import ConfigError, _suggest, trigger_form
-from hil.regularisation import KEYS as TRIGGER_KEYS, TriggerForm
+from hil.control import metrics
+from hil.protocol.descriptor import ConfigError, _suggest, trigger_form
+from hil.control.regularisation import KEYS as TRIGGER_KEYS, TriggerForm
 from hil.scenarios import parts, thesis_figures
 from hil.strict_feedback.etac import BacksteppingETAC
 from hil.strict_feedback.etsmc import SlidingModeScheme
-from hil.strict_feedback.loop import LoopResult, delay_steps, simulate
+from hil.control.sampling import delay_steps
+from hil.strict_feedback.loop import LoopResult, simulate
 from hil.strict_feedback.plants import CylindricalArm, SingleLinkManipulator
 from hil.strict_feedback.sensor_etac import BOUNDS, SensorSideETAC, SensorTrigger
 from hil.strict_feedback.state_predictor import CORRECTIONS, PredictorETAC

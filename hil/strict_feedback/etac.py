@@ -28,8 +28,9 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
-from hil.regularisation import TriggerForm
-from hil.strict_feedback.loop import Decision, delay_steps
+from hil.control.regularisation import TriggerForm
+from hil.control.sampling import delay_steps
+from hil.strict_feedback.loop import Decision
 
 Vec = tuple[float, ...]
 
@@ -72,7 +73,7 @@ class BacksteppingETAC:
     compensate : use the auxiliary system (False: eta = 0, section 2.2's controller)
     time_triggered : send the command at every sample (the time-triggered baseline), whatever J
     trace : when a list is given, a Step is appended to it at every sample
-    form : the trigger's form (hil.regularisation; default: (2.59) as printed), with u as the
+    form : the trigger's form (hil.control.regularisation; default: (2.59) as printed), with u as the
         noise band's signal
     """
 

@@ -19,8 +19,9 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import Callable, NamedTuple, Protocol, Sequence
 
-from hil import metrics
-from hil.models import rk4
+from hil.control import metrics
+from hil.control.models import rk4
+from hil.control.sampling import delay_steps
 
 Vec = tuple[float, ...]
 
@@ -97,11 +98,3 @@ def simulate(f: Callable[[float, Vec, Sequence[float]], Vec], scheme: Scheme, x0
         x = rk4(f, t, x, u, dt, substeps)
     out.final = x
     return out
-
-
-def delay_steps(tau: float, dt: float) -> int:
-    """tau [s] as a whole number of sampling periods dt [s]; ValueError if it is not one."""
-    n = round(tau / dt)
-    if tau < 0 or abs(n * dt - tau) > 1e-9 * max(1.0, tau):
-        raise ValueError(f"the delay tau={tau!r} s must be a whole number (>= 0) of sampling periods dt={dt!r} s")
-    return n

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from hil.report import _cell, _grid
+from hil.tables import cell, grid
 from hil.strict_feedback.benchmark import Benchmark
 
 # Table 2.1's rows (our key, the thesis's label), then rows of ours that it does not have
@@ -21,13 +21,13 @@ def table(bench: Benchmark, figures: list[dict]) -> str:
     head = [["", *(f["label"] for f in figures)], ["", *(f"{f['scheme']}, {f['mode']}" for f in figures)]]
     rows = []
     for key, label in ROWS:
-        rows.append([label, *(_cell(f[key]) for f in figures)])
+        rows.append([label, *(cell(f[key]) for f in figures)])
         if any(key in t for t in bench.thesis):
-            rows.append(["  thesis", *(_cell(t.get(key)) for t in bench.thesis)])
+            rows.append(["  thesis", *(cell(t.get(key)) for t in bench.thesis)])
     for key, label in OURS:
         if any(f[key] is not None for f in figures):
-            rows.append([label, *(_cell(f[key]) for f in figures)])
+            rows.append([label, *(cell(f[key]) for f in figures)])
     note = ("stabilization_error: |y(T)|, the norm of the outputs at the end of the run (where the run diverged,"
             " there); inter-event times in s. Definitions: docs/strict-feedback.md.")
     return "\n".join([f"{bench.name}: {bench.title}", f"({bench.source})" if bench.source else "", "",
-                      _grid(head, rows), "", note])
+                      grid(head, rows), "", note])

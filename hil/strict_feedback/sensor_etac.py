@@ -34,7 +34,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from hil.regularisation import TriggerForm, TriggerRule
+from hil.control.regularisation import TriggerForm, TriggerRule
 from hil.strict_feedback.loop import Decision
 
 BOUNDS = ("product", "printed")
@@ -71,7 +71,7 @@ class SensorTrigger:
     bound : "product" (the bound of (3.18) / (3.61) itself; the default) or "printed" ((3.23) /
         (3.62), which fires at every sample)
     L : Assumption 2's Lipschitz constant, used by the printed form only
-    form : the decision's form (hil.regularisation; default: J > 0 as printed), with the state
+    form : the decision's form (hil.control.regularisation; default: J > 0 as printed), with the state
         as the noise band's signal (``decide``)
     """
 

@@ -35,8 +35,9 @@ from typing import Sequence
 
 import numpy as np
 
-from hil.models import rk4
-from hil.strict_feedback.loop import Decision, delay_steps
+from hil.control.models import rk4
+from hil.control.sampling import delay_steps
+from hil.strict_feedback.loop import Decision
 from hil.strict_feedback.plants import MimoModel
 from hil.strict_feedback.sensor_etac import SensorTrigger, law
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-from hil.models import RobotModel, rk4
-from hil.patrolbot import Ramp, Sensor, quantised_command
+from hil.control.models import RobotModel, rk4
+from hil.control.patrolbot import Ramp, Sensor, quantised_command
 from robot_agent.adapters.base import RobotAdapter, Vec
 
 
@@ -15,10 +15,10 @@ class TwinAdapter(RobotAdapter):
 
     Parameters
     ----------
-    model : plant model (hil.models), with its true parameters
+    model : plant model (hil.control.models), with its true parameters
     pose : initial (x [m], y [m], theta [rad]); the robot starts at rest
     plant_step : largest RK4 step [s]; the integration is independent of the control period
-    sensor : what ``read`` reports of the true state (hil.patrolbot.Sensor; default: exact)
+    sensor : what ``read`` reports of the true state (hil.control.patrolbot.Sensor; default: exact)
     arcos_commands : obey commands as an ARCOS robot does, in VEL [whole mm/s] and RVEL [whole deg/s]
 
     The input follows each command at once unless ``set_ramp`` limits how fast it may change,

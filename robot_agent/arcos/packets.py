@@ -12,7 +12,7 @@ import struct
 from collections import Counter
 from dataclasses import dataclass
 
-from hil.patrolbot import ANGLE_CONV, DIFF_CONV  # noqa: F401  (the SIP's conversions, with the model that uses them)
+from hil.control.patrolbot import ANGLE_CONV, DIFF_CONV  # noqa: F401  (the SIP's conversions, with the model that uses them)
 
 SYNC = b"\xfa\xfb"
 MAX_PACKET = 200  # [bytes] every packet we write stays within the smallest limit the manuals give

@@ -3,7 +3,7 @@
 ``ArcosTwin`` is the protocol side of one simulated robot: it answers one client session's
 packets and produces its SIPs, driving the same ``TwinAdapter`` (the velocity-input model of
 section 5.2) the robot agent runs in-process, with the PatrolBot's acceleration profile and the
-SIP's units of ``hil.patrolbot`` (the in-process twin's ``arcos`` sensing). ``TwinServer`` serves it on a TCP port, one client
+SIP's units of ``hil.control.patrolbot`` (the in-process twin's ``arcos`` sensing). ``TwinServer`` serves it on a TCP port, one client
 at a time: a second client gets a REFUSAL packet and is disconnected; a client that closes,
 vanishes or stays silent for ``SESSION_TIMEOUT`` ends its session and the twin waits for the next.
 The robot keeps its pose between sessions.
@@ -20,7 +20,7 @@ import threading
 import time
 from collections import Counter, deque
 
-from hil import patrolbot
+from hil.control import patrolbot
 from robot_agent.adapters.twin import TwinAdapter
 from robot_agent.arcos import packets as P
 from robot_agent.arcos.packets import Packet, Receiver, Sip
@@ -42,7 +42,7 @@ class ArcosTwin:
     now : the time [s] the twin's clock starts at (default: now)
     accels : the accelerations every session starts with, as CONFIG reports them: (TransAccel,
         TransDecel [mm/s^2], RotAccel, RotDecel [deg/s^2]); 0: none (the input follows at once).
-        Default: the PatrolBot's (hil.patrolbot.ACCELERATIONS)
+        Default: the PatrolBot's (hil.control.patrolbot.ACCELERATIONS)
     """
 
     def __init__(self, twin: TwinAdapter, sip_cycle: float = 0.1, watchdog: float = 2.0, now: float | None = None,
@@ -358,7 +358,7 @@ def listen(address: tuple[str, int]) -> socket.socket:
 def main(listener: socket.socket, sip_cycle: float = 0.1, watchdog: float = 2.0, uncertain: bool = False,
          accels: tuple[int, int, int, int] | None = None) -> int:
     """``hil twin``: serve the PatrolBot twin over ARCOS on ``listener`` until stopped."""
-    from hil.models import VelocityRobot
+    from hil.control.models import VelocityRobot
 
     twin = ArcosTwin(TwinAdapter(VelocityRobot(uncertain=uncertain), (0.0, 0.0, 0.0)), sip_cycle, watchdog,
                      accels=accels)

@@ -1,6 +1,7 @@
 from controller_agent.agent import ControllerAgent
-from hil import keys, scenarios
-from hil.messages import StateMsg
+from hil.protocol import keys
+from hil import scenarios
+from hil.protocol.messages import StateMsg
 from hil.transport import InMemoryTransport
 
 

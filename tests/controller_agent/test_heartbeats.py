@@ -6,7 +6,7 @@ import time
 import zenoh
 
 from controller_agent.process import Heartbeats
-from hil.messages import HeartbeatMsg, decode
+from hil.protocol.messages import HeartbeatMsg, decode
 
 
 def test_heartbeats_stop_when_the_loop_stops_making_progress():

@@ -1,6 +1,6 @@
 import pytest
 
-from hil.compensator import AuxiliaryCompensator
+from hil.control.compensator import AuxiliaryCompensator
 
 
 def test_eta2_holds_what_is_in_flight_during_the_delay():

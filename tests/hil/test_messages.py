@@ -3,7 +3,7 @@ import math
 import msgpack
 import pytest
 
-from hil.messages import AgentStateMsg, CommandMsg, HeartbeatMsg, StateMsg, TickMsg, decode, encode
+from hil.protocol.messages import AgentStateMsg, CommandMsg, HeartbeatMsg, StateMsg, TickMsg, decode, encode
 
 STATE = StateMsg(3, 0.06, (1.0, 2.0, 0.5), (0.1, 0.2))
 CMD = CommandMsg(7, 0.1, (0.3, -0.1), 2.5, 3.5, (0.2, 0.1))

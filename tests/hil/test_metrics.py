@@ -2,7 +2,7 @@ import math
 
 import pytest
 
-from hil import metrics
+from hil.control import metrics
 
 
 def test_usage():

@@ -3,7 +3,7 @@ import random
 
 import pytest
 
-from hil.models import TorqueRobot, VelocityRobot, rk4, unicycle
+from hil.control.models import TorqueRobot, VelocityRobot, rk4, unicycle
 
 
 def _kinematic(t, x, u):

@@ -5,8 +5,10 @@ import math
 
 import pytest
 
-from hil import keys, scenarios, sim
-from hil.descriptor import RunDescriptor
+from hil.protocol import keys
+from hil import scenarios
+from hil.mobile import sim
+from hil.protocol.descriptor import RunDescriptor
 from hil.transport import InMemoryTransport
 from controller_agent.agent import ControllerAgent
 from robot_agent.adapters.twin import TwinAdapter
@@ -102,7 +104,7 @@ def test_the_shipped_scenarios_default_to_the_printed_triggers_and_laws():
 
 
 def _recorded_run(desc):
-    """The run of ``desc`` as hil.sim runs it, with every Lyapunov decision of the controller
+    """The run of ``desc`` as hil.mobile.sim runs it, with every Lyapunov decision of the controller
     recorded: (W, |Z2^T G-hat|, |e| after the decision, |G-hat| (Frobenius), eta)."""
     sc, ca = keys.state("r1"), keys.cmd("r1")
     transport = InMemoryTransport({sc: desc.channel("sc"), ca: desc.channel("ca")})
@@ -179,7 +181,7 @@ def test_figures_are_of_the_true_pose_not_of_the_measurement():
 
 
 def test_a_long_run_takes_each_sip_once():
-    from hil.patrolbot import Sensor
+    from hil.control.patrolbot import Sensor
 
     desc = RunDescriptor.from_dict({"sensing": "arcos", "sip_period": 0.02})
     twin = TwinAdapter.for_run(desc)

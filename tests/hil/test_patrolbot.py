@@ -2,9 +2,9 @@ import math
 
 import pytest
 
-from hil import patrolbot as pb
-from hil.descriptor import RunDescriptor
-from hil.models import VelocityRobot
+from hil.control import patrolbot as pb
+from hil.protocol.descriptor import RunDescriptor
+from hil.control.models import VelocityRobot
 from robot_agent.adapters.twin import TwinAdapter
 
 

@@ -2,8 +2,8 @@ import math
 
 import pytest
 
-from hil.models import VelocityRobot, rk4
-from hil.predictor import StatePredictor
+from hil.control.models import VelocityRobot, rk4
+from hil.control.predictor import StatePredictor
 
 DT, TAU_SC, TAU_CA = 0.02, 0.1, 0.1
 D_SC, D_CA = round(TAU_SC / DT), round(TAU_CA / DT)

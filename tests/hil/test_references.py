@@ -2,7 +2,7 @@ import math
 
 import pytest
 
-from hil.references import Circle, FigureEight, Lemniscate, Line, make_reference
+from hil.control.references import Circle, FigureEight, Lemniscate, Line, make_reference
 
 REFS = [Circle(0.8, 0.5, (0.2, -0.1), 0.3), Circle(1.0, -0.4), Lemniscate(1.2, 0.1), Lemniscate(2.0, 0.7, (1.0, 1.0)),
         FigureEight(1.0, 0.3), Line((1.0, 2.0), 0.7, 0.3)]

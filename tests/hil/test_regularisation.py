@@ -3,7 +3,7 @@ import random
 
 import pytest
 
-from hil.regularisation import FALSE_ALARM, MEAN_OF, NoiseBand, TriggerForm, TriggerRule
+from hil.control.regularisation import FALSE_ALARM, MEAN_OF, NoiseBand, TriggerForm, TriggerRule
 
 
 def _signal(n, sigma, seed=0, dt=0.02):

@@ -1,6 +1,7 @@
 """The tables: a run whose channel was switched gets a row per phase; others add no phase table."""
 
-from hil import report, scenarios, sim
+from hil.mobile import report, sim
+from hil import scenarios
 
 
 def test_phases_are_tabulated_only_for_switched_runs():

@@ -3,7 +3,7 @@ import math
 import pytest
 
 from hil import scenarios
-from hil.descriptor import ConfigError, RunDescriptor
+from hil.protocol.descriptor import ConfigError, RunDescriptor
 
 ROBOT_SCENARIOS = [n for n in scenarios.available() if scenarios.read(n)[1].get("kind") is None]
 
@@ -109,7 +109,7 @@ def test_descriptor_round_trips_through_plain_data():
 
 
 def test_a_channel_change_is_the_next_version_and_is_validated():
-    from hil.descriptor import ConfigError
+    from hil.protocol.descriptor import ConfigError
 
     desc = scenarios.load("ch5-lemniscate", mode="ca").runs[1].descriptor
     new = desc.changed({"mode": "sc", "netem_ca": "loss 1%"})

@@ -4,7 +4,8 @@ import dataclasses
 
 import pytest
 
-from hil import scenarios, sim
+from hil import scenarios
+from hil.mobile import sim
 
 
 def _run(name, overrides=()):

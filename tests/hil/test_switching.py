@@ -4,8 +4,8 @@ import threading
 
 import pytest
 
-from hil.descriptor import RunDescriptor
-from hil.switching import ChannelSwitch, SwitchStalled
+from hil.protocol.descriptor import RunDescriptor
+from hil.protocol.switching import ChannelSwitch, SwitchStalled
 
 DESC = RunDescriptor(mode="ca", zeta=0.4, T=10.0)
 

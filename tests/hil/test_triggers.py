@@ -3,9 +3,9 @@ import math
 import pytest
 
 from hil.control.backstepping import LawOutput, TrackingErrors
-from hil.models import TorqueRobot
-from hil.references import Line
-from hil.triggers import Estimates, LyapunovTrigger, StateErrorTrigger, TrackingErrorHoldTrigger
+from hil.control.models import TorqueRobot
+from hil.control.references import Line
+from hil.control.triggers import Estimates, LyapunovTrigger, StateErrorTrigger, TrackingErrorHoldTrigger
 
 C1, C2 = (0.4, 0.4, 4.0), (2.0, 2.0)
 

@@ -6,9 +6,9 @@ import time
 import pytest
 import zenoh
 
-from hil.demo import free_port
-from hil.messages import StateMsg, TickMsg, encode
-from hil.zenoh_transport import ZenohTransport
+from hil.cli.demo import free_port
+from hil.protocol.messages import StateMsg, TickMsg, encode
+from hil.transport.zenoh_link import ZenohTransport
 from netem import Channel
 
 

@@ -7,8 +7,9 @@ import sys
 
 import pytest
 
-from hil import scenarios, sim
-from hil.demo import free_port
+from hil import scenarios
+from hil.mobile import sim
+from hil.cli.demo import free_port
 
 HIL = [sys.executable, "-m", "hil.cli"]
 # keys that only a distributed run has

@@ -6,7 +6,7 @@ import signal
 import time
 
 
-from hil.demo import free_port
+from hil.cli.demo import free_port
 
 from .conftest import start
 

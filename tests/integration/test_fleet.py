@@ -8,10 +8,11 @@ import msgpack
 import pytest
 import zenoh
 
-from hil import keys, scenarios
+from hil.protocol import keys
+from hil import scenarios
 from hil.consensus import process, scenario
-from hil.demo import free_port
-from hil.messages import AgentStateMsg, encode
+from hil.cli.demo import free_port
+from hil.protocol.messages import AgentStateMsg, encode
 from tests.integration.conftest import hil
 
 

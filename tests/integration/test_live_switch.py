@@ -6,8 +6,9 @@ import time
 
 import zenoh
 
-from hil import console, keys
-from hil.zenoh_session import answers
+from hil.cli import console
+from hil.protocol import keys
+from hil.transport.zenoh_session import answers
 from tests.integration.conftest import epochs, hil, single_run, wait_running
 
 T = 34.0
@@ -140,7 +141,8 @@ def test_switches_take_effect_at_one_step_on_both_agents_and_come_per_phase(pair
 
 
 def test_a_lockstep_run_switched_live_gives_the_simulator_s_figures_for_the_same_steps(pair, tmp_path):
-    from hil import scenarios, sim
+    from hil import scenarios
+    from hil.mobile import sim
     from tests.integration.conftest import assert_same_figures
 
     p = pair("lockswitch")

@@ -4,7 +4,8 @@ import statistics
 
 import pytest
 
-from hil import scenarios, sim
+from hil import scenarios
+from hil.mobile import sim
 from hil.cli import main
 
 

@@ -1,6 +1,6 @@
 import pytest
 
-from hil.errors import ConfigError
+from netem.spec import SpecError
 from netem.spec import Spec, parse
 
 
@@ -40,22 +40,22 @@ def test_text_round_trips(text):
     ("limit 0", "'0'"),
 ])
 def test_bad_words_are_named(text, word):
-    with pytest.raises(ConfigError) as exc:
+    with pytest.raises(SpecError) as exc:
         parse(text, "netem_ca")
     assert word in str(exc.value) and "netem_ca" in str(exc.value)
 
 
 def test_inconsistent_specs_are_refused():
-    with pytest.raises(ConfigError, match="'gap' needs a reorder probability"):
+    with pytest.raises(SpecError, match="'gap' needs a reorder probability"):
         parse("delay 10ms reorder 0% gap 5")
-    with pytest.raises(ConfigError, match="p13 \\+ p14 and p31 \\+ p32 must each be at most 100%"):
+    with pytest.raises(SpecError, match="p13 \\+ p14 and p31 \\+ p32 must each be at most 100%"):
         parse("loss state 80% 50% 60% 50% 80%")
-    with pytest.raises(ConfigError, match="'loss' needs a PERCENT"):
+    with pytest.raises(SpecError, match="'loss' needs a PERCENT"):
         parse("delay 10ms loss")
 
 
 def test_reorder_and_distribution_need_a_delay():
-    with pytest.raises(ConfigError, match="'reorder' needs a delay"):
+    with pytest.raises(SpecError, match="'reorder' needs a delay"):
         parse("reorder 5%")
-    with pytest.raises(ConfigError, match="'distribution' needs both a delay and a jitter"):
+    with pytest.raises(SpecError, match="'distribution' needs both a delay and a jitter"):
         parse("delay 10ms distribution normal")

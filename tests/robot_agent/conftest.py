@@ -5,7 +5,7 @@ import threading
 
 import pytest
 
-from hil.models import VelocityRobot
+from hil.control.models import VelocityRobot
 from robot_agent.adapters.twin import TwinAdapter
 from robot_agent.arcos.server import ArcosTwin, TwinServer
 

@@ -1,8 +1,9 @@
 """RobotAgent: the safety halt holds zero velocity until a command computed after it; phases."""
 
-from hil import keys, sim
-from hil.descriptor import RunDescriptor
-from hil.messages import CommandMsg
+from hil.protocol import keys
+from hil.mobile import sim
+from hil.protocol.descriptor import RunDescriptor
+from hil.protocol.messages import CommandMsg
 from hil.transport import InMemoryTransport
 from netem import Channel
 from robot_agent.adapters.twin import TwinAdapter

@@ -7,7 +7,7 @@ import pytest
 
 from hil import scenarios
 from hil.consensus import fleet, scenario
-from hil.descriptor import ConfigError
+from hil.protocol.descriptor import ConfigError
 
 
 def _load(name, **kw):

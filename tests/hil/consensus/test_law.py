@@ -8,7 +8,7 @@ import pytest
 from hil.consensus.graph import LeaderFollowerGraph
 from hil.consensus.law import AgentState, ConsensusController, agent_state, virtual_reference
 from hil.control.backstepping import wrap
-from hil.models import TorqueRobot, rk4
+from hil.control.models import TorqueRobot, rk4
 
 ROBOT = TorqueRobot()
 GRAPH_II = LeaderFollowerGraph.from_config(

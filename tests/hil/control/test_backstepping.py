@@ -18,9 +18,10 @@ import numpy as np
 import pytest
 
 from controller_agent.agent import ControllerAgent
-from hil import keys, scenarios
+from hil.protocol import keys
+from hil import scenarios
 from hil.control.backstepping import alpha1_dot, tracking_errors
-from hil.references import Lemniscate
+from hil.control.references import Lemniscate
 from hil.transport import InMemoryTransport
 from robot_agent.adapters.twin import TwinAdapter
 from robot_agent.agent import RobotAgent
@@ -126,7 +127,7 @@ def test_alpha1_dot_matches_a_finite_difference_along_the_flow():
 
 def test_projection_keeps_g_hat_in_its_box_with_the_nominal_sign_and_counts():
     from hil.control.backstepping import AdaptiveBackstepping, Gains, LawOutput, TrackingErrors
-    from hil.models import TorqueRobot
+    from hil.control.models import TorqueRobot
 
     model = TorqueRobot()
     theta, p = model.parameters(0.0)  # G = [[1, 1], [1, -1]]

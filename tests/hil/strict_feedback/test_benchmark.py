@@ -6,7 +6,7 @@ import tomllib
 import pytest
 
 from hil import scenarios
-from hil.descriptor import ConfigError
+from hil.protocol.descriptor import ConfigError
 from hil.strict_feedback import benchmark
 
 

@@ -2,7 +2,8 @@
 
 import pytest
 
-from hil.strict_feedback.loop import Decision, delay_steps, simulate
+from hil.control.sampling import delay_steps
+from hil.strict_feedback.loop import Decision, simulate
 
 
 class _Counting:

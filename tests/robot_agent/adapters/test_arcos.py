@@ -10,7 +10,7 @@ import time
 import pytest
 
 from hil.errors import ConfigError
-from hil.models import VelocityRobot
+from hil.control.models import VelocityRobot
 from robot_agent.adapters.arcos import ArcosAdapter, ArcosError, ArcosUrl, Odometry, RobotLost
 from robot_agent.adapters.base import check_adapter
 from robot_agent.adapters.twin import TwinAdapter
@@ -261,7 +261,7 @@ def test_set_accelerations_sends_seta_and_setra_in_arcos_units(adapter):
 
 
 def test_a_run_with_arcos_sensing_gives_the_robot_its_accelerations(adapter):
-    from hil.descriptor import RunDescriptor
+    from hil.protocol.descriptor import RunDescriptor
 
     a, twin = adapter
     a.for_run(RunDescriptor.from_dict({"clock": "realtime", "sensing": "arcos", "accel": [0.5, 0.6, 1.0, 2.0]}))

@@ -1,9 +1,10 @@
 import math
 import pytest
 
-from hil import keys, scenarios
-from hil.messages import CommandMsg
-from hil.models import TorqueRobot, VelocityRobot
+from hil.protocol import keys
+from hil import scenarios
+from hil.protocol.messages import CommandMsg
+from hil.control.models import TorqueRobot, VelocityRobot
 from hil.transport import InMemoryTransport
 from netem import Channel
 from robot_agent.adapters import TwinAdapter, check_adapter

@@ -6,8 +6,8 @@ import time
 
 import pytest
 
-from hil import patrolbot
-from hil.models import VelocityRobot
+from hil.control import patrolbot
+from hil.control.models import VelocityRobot
 from robot_agent.adapters.twin import TwinAdapter
 from robot_agent.arcos import packets as P
 from robot_agent.arcos.packets import Receiver, Sip

@@ -14,11 +14,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from hil.errors import ConfigError
-from hil.models import RobotModel, make_model
-from hil.patrolbot import ACCELERATIONS, SENSINGS, SIP_PERIODS, Sensor
-from hil.references import KINDS as REFERENCE_KINDS
-from hil.regularisation import FORMS as TRIGGER_FORMS, SIGMA_MODIFICATION, TriggerForm
-from netem import Channel, Spec, parse
+from hil.control.models import RobotModel, make_model
+from hil.control.patrolbot import ACCELERATIONS, SENSINGS, SIP_PERIODS, Sensor
+from hil.control.references import KINDS as REFERENCE_KINDS
+from hil.control.regularisation import FORMS as TRIGGER_FORMS, SIGMA_MODIFICATION, TriggerForm
+from netem import Channel, Spec, SpecError, parse
 
 MODES = ("tt", "ca", "sc")
 COMPENSATIONS = ("none", "eta", "predictor")
@@ -41,10 +41,10 @@ class RunDescriptor:
     mode : channel mode, ``tt``, ``ca`` or ``sc``
     zeta : trigger parameter in (0, 1) (unused in ``tt``)
     T, dt : run length and sampling period [s]
-    plant : ``{"model": "torque" | "velocity", ...model parameters}`` (hil.models)
+    plant : ``{"model": "torque" | "velocity", ...model parameters}`` (hil.control.models)
     uncertainty : time-varying parameters of section 4.5 / 5.3.3 in the plant
     initial_pose : (x [m], y [m], heading [rad]); the robot starts at rest
-    reference : ``{"kind": ..., ...}`` (hil.references)
+    reference : ``{"kind": ..., ...}`` (hil.control.references)
     gains : c1 (3), c2 (2), kappa1, gamma1 (n_theta), gamma2 (n_p), lipschitz, predictor (5)
     adaptation : integrate the adaptive laws (false: known parameters, section 5.4)
     compensation : ``none``, ``eta`` (5.14) or ``predictor`` (5.42)
@@ -54,7 +54,7 @@ class RunDescriptor:
     sensor_trigger : ``hold`` (tracking-error hold, default) or ``literal`` (printed triggers)
     trigger_form : every trigger's form: ``thesis`` (as printed), ``space`` (space-regularised: an
         event also needs its error outside the noise margin) or ``dynamic`` (Girard's dynamic
-        threshold, with the margin) (hil.regularisation, docs/robust-triggering.md)
+        threshold, with the margin) (hil.control.regularisation, docs/robust-triggering.md)
     trigger_margin : the margin, ``"auto"`` (from the noise each agent observes) or a number >= 0
         in the units of the trigger's error (0: the thesis's decisions)
     dynamic_theta, dynamic_rate : theta [s] and lambda [1/s] of the dynamic form
@@ -67,7 +67,7 @@ class RunDescriptor:
     sensor_noise : standard deviations of the twin's measurement noise (x, y, theta, v, w)
     sensing : ``ideal`` (the exact state plus sensor_noise at every sample) or ``arcos`` (SIPs every
         sip_period, quantised as ARCOS reports them, noise and drift; a velocity robot then also
-        takes VEL/RVEL in their units, along the accel profile) (hil.patrolbot)
+        takes VEL/RVEL in their units, along the accel profile) (hil.control.patrolbot)
     sip_period : [s] between SIPs with ``arcos`` sensing: 0.001 to 0.255, whole ms (ARCOS's SipCycle)
     accel : with ``arcos`` sensing, the velocity robot's (accel, decel) of v [m/s^2] and of w [rad/s^2]
     odometry_drift : with ``arcos`` sensing, (position [m/sqrt(m)], heading [rad/sqrt(m)]) drift
@@ -124,11 +124,11 @@ class RunDescriptor:
         return make_model(self.plant["model"], {**params, "uncertain": self.uncertainty and not nominal})
 
     def sensor(self) -> Sensor:
-        """What the twin's sensors report of its state (hil.patrolbot), seeded with the run's seed."""
+        """What the twin's sensors report of its state (hil.control.patrolbot), seeded with the run's seed."""
         return Sensor(self.sensing, self.sensor_noise, self.seed, self.sip_period, self.odometry_drift)
 
     def trigger(self) -> TriggerForm:
-        """The form of this run's triggers (hil.regularisation)."""
+        """The form of this run's triggers (hil.control.regularisation)."""
         return TriggerForm.of(self.to_dict(), self.dt)
 
     @property
@@ -153,7 +153,10 @@ class RunDescriptor:
             if "delay" in text.split():
                 raise ConfigError(f"delay_{direction}={shorthand!r} and netem_{direction} both set a delay: give it once")
             text = f"delay {shorthand * 1e3!r}ms {text}"
-        return parse(text, f"netem_{direction}")
+        try:
+            return parse(text, f"netem_{direction}")
+        except SpecError as exc:
+            raise ConfigError(str(exc)) from None
 
     def nominal_delay(self, direction: str) -> float:
         """The direction's nominal one-way delay [s]: what the compensator and predictor assume."""

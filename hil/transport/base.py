@@ -12,7 +12,7 @@ from __future__ import annotations
 import heapq
 from typing import Any, Protocol
 
-from hil import messages
+from hil.protocol import messages
 from netem import Channel, combined_stats
 
 

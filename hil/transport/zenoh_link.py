@@ -21,8 +21,8 @@ from typing import Any, Callable
 
 import zenoh
 
-from hil import messages
-from hil.messages import HeartbeatMsg, TickMsg
+from hil.protocol import messages
+from hil.protocol.messages import HeartbeatMsg, TickMsg
 from hil.transport import PhasedChannel
 from netem import Channel
 

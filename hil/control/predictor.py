@@ -21,9 +21,9 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import Sequence
 
-from hil.clock import at_or_before
+from hil.control.sampling import at_or_before
 from hil.control.backstepping import wrap
-from hil.models import RobotModel, rk4
+from hil.control.models import RobotModel, rk4
 
 Vec = tuple[float, ...]
 

@@ -12,8 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from controller_agent.agent import ControllerAgent, ControllerTrace
-from hil import keys, metrics
-from hil.descriptor import RunDescriptor
+from hil.protocol import keys
+from hil.control import metrics
+from hil.protocol.descriptor import RunDescriptor
 from hil.transport import InMemoryTransport
 from robot_agent.adapters.twin import TwinAdapter
 from robot_agent.agent import RobotAgent, RobotTrace

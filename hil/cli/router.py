@@ -6,15 +6,18 @@ router forwards every key between them, and ``hil status`` connected to it sees 
 
 from __future__ import annotations
 
+import argparse
 import json
 import logging
 import threading
 
 import zenoh
 
-from hil.zenoh_session import close_session, open_session
+from hil.cli import common
+from hil.transport import zenoh_session
+from hil.transport.zenoh_session import close_session, open_session
 
-log = logging.getLogger("hil.router")
+log = logging.getLogger("hil.cli.router")
 
 
 def main(conf: zenoh.Config, stop: threading.Event | None = None) -> int:
@@ -28,3 +31,16 @@ def main(conf: zenoh.Config, stop: threading.Event | None = None) -> int:
         return 0
     finally:
         close_session(session)
+
+
+def register(sub) -> None:
+    router = sub.add_parser("router", help="a Zenoh router for agents that cannot reach each other directly")
+    zenoh_session.add_arguments(router, listen=[f"tcp/0.0.0.0:{zenoh_session.DEFAULT_PORT}"], modes=())
+    router.set_defaults(func=cmd_router, agent=True)
+
+
+def cmd_router(args: argparse.Namespace) -> int:
+    try:
+        return main(zenoh_session.config(args))
+    except zenoh_session.SessionUnavailable as exc:
+        return common.fail(args, exc)

@@ -9,8 +9,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from hil import metrics  # noqa: E402
-from hil.sim import RunResult  # noqa: E402
+from hil.control import metrics  # noqa: E402
+from hil.mobile.sim import RunResult  # noqa: E402
 
 
 def _name(r: RunResult) -> str:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
+from netem.channel import percentiles  # noqa: F401  (the quantiles every figure uses: netem's delays too)
+
 # the figures a scenario may quote from the thesis (``thesis = {...}`` in a run)
 THESIS_FIGURES = frozenset({
     "control_updates", "tx_sensor", "tx_actuator", "usage_sensor_pct", "usage_actuator_pct",
@@ -131,7 +133,3 @@ def _figures(desc, T: float, robot: dict, controller: dict, netem: dict) -> dict
     }
 
 
-def percentiles(values: Sequence[float], qs: Sequence[float] = (0.5, 0.99)) -> list[float | None]:
-    """Empirical quantiles (nearest rank below) of ``values``; None where there are none."""
-    s = sorted(values)
-    return [s[min(len(s) - 1, int(q * len(s)))] if s else None for q in qs]

@@ -23,7 +23,7 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
-from hil.descriptor import RunDescriptor
+from hil.protocol.descriptor import RunDescriptor
 
 WAIT_SLICE = 0.1  # [s] how often an undecided wait looks at the peer's liveliness
 

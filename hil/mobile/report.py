@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
-from hil.scenarios import Scenario
+from hil.tables import cell, grid
+
+if TYPE_CHECKING:
+    from hil.scenarios import Scenario
 
 # (our key, the thesis's column label); each column is labelled by what it counts (DESIGN.md section 5)
 LAYOUTS: dict[str, list[tuple[str, str]]] = {
@@ -33,28 +37,6 @@ def _value(fig: dict, key: str):
     return fig[key]
 
 
-def _cell(value) -> str:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return "-"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        return f"{value:.4g}" if abs(value) < 100 else f"{value:.1f}"
-    return str(value)
-
-
-def _grid(header: list[list[str]], rows: list[list[str]]) -> str:
-    widths = [max(len(r[i]) for r in header + rows) for i in range(len(header[0]))]
-    lines = ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
-             for r in header]
-    lines.append("  ".join("-" * w for w in widths))
-    lines += ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
-              for r in rows]
-    return "\n".join(lines)
-
-
 def table(scenario: Scenario, figures: list[dict]) -> str:
     """The scenario's table (Table 4.1, 5.1 or 5.3 layout), then the event statistics."""
     cols = LAYOUTS.get(scenario.table, GENERIC)
@@ -64,10 +46,10 @@ def table(scenario: Scenario, figures: list[dict]) -> str:
         head = head[:1]
     rows = []
     for spec, fig in zip(scenario.runs, figures):
-        rows.append([fig["label"] or fig["mode"], fig["mode"], _cell(fig["zeta"])] + [_cell(fig[k]) for k, _ in cols])
+        rows.append([fig["label"] or fig["mode"], fig["mode"], cell(fig["zeta"])] + [cell(fig[k]) for k, _ in cols])
         if spec.thesis:
-            rows.append(["  thesis", "", ""] + [_cell(spec.thesis.get(k)) for k, _ in cols])
-    events = [[fig["label"] or fig["mode"]] + [_cell(_value(fig, k)) for k, _ in EVENTS] for fig in figures]
+            rows.append(["  thesis", "", ""] + [cell(spec.thesis.get(k)) for k, _ in cols])
+    events = [[fig["label"] or fig["mode"]] + [cell(_value(fig, k)) for k, _ in EVENTS] for fig in figures]
     title = f"{scenario.name}: {scenario.title}"
     source = f"({scenario.source})" if scenario.source else ""
     note = ("Delays and losses are emulated per message (netem at the receiver), not per packet. "
@@ -75,10 +57,10 @@ def table(scenario: Scenario, figures: list[dict]) -> str:
             "j_positive_steps: control updates at which the error-free part "
             "of J was already > 0; projection_steps: updates at which the projection kept G-hat in its box; "
             "netem_lost: messages netem dropped, robot-to-controller/controller-to-robot.")
-    parts = [title, source, "", _grid(head, rows), "", _grid([["run"] + [k for k, _ in EVENTS]], events)]
+    parts = [title, source, "", grid(head, rows), "", grid([["run"] + [k for k, _ in EVENTS]], events)]
     phased = [(fig["label"] or fig["mode"], p) for fig in figures if len(fig.get("phases", [])) > 1
               for p in fig["phases"]]
     if phased:  # runs whose channel was switched while they ran: each phase's figures
-        parts += ["", _grid([["run"] + [k for k, _ in PHASES]],
-                            [[run] + [_cell(p[k]) for k, _ in PHASES] for run, p in phased])]
+        parts += ["", grid([["run"] + [k for k, _ in PHASES]],
+                            [[run] + [cell(p[k]) for k, _ in PHASES] for run, p in phased])]
     return "\n".join([*parts, "", note])

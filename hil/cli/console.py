@@ -3,7 +3,7 @@
 Each one opens its own Zenoh session and talks to the robot agent, the pair's point of contact:
 it answers for itself and relays its controller agents' answers (peers do not route for each
 other, and the operator may reach only the robot's host). A change goes to the robot agent, which
-coordinates it with the controller (hil.switching); the request expires on the robot's own clock,
+coordinates it with the controller (hil.protocol.switching); the request expires on the robot's own clock,
 read from its last answer, so a robot agent that reads it late (frozen, say) never applies a
 change that was reported as failed. ``ConfigError`` is a bad argument (exit 2: a bad value, an
 unknown robot id), ``ConsoleError`` a failure (exit 1).
@@ -11,13 +11,19 @@ unknown robot id), ``ConsoleError`` a failure (exit 1).
 
 from __future__ import annotations
 
+import argparse
+import json
+import socket
 import time
 
 import zenoh
 
-from hil import keys
-from hil.descriptor import CHANNEL_FIELDS, ConfigError, RunDescriptor
-from hil.zenoh_session import answers
+from hil.cli import common
+from hil.control.regularisation import FORMS
+from hil.protocol import keys
+from hil.protocol.descriptor import CHANNEL_FIELDS, COMPENSATIONS, MODES, ConfigError, RunDescriptor
+from hil.transport import zenoh_session
+from hil.transport.zenoh_session import SessionUnavailable, answers, close_session, open_session
 
 ASK_TIMEOUT = 2.0  # [s] for a read
 SET_TIMEOUT = 3.0  # [s] for the robot agent to read a change and agree it with its controller
@@ -147,3 +153,103 @@ def format_agents(agents: list[dict]) -> str:
             figures = ", ".join(f"{k} {cell(v)}" for k, v in a["last"].items())
             lines.append(f"{a['id']} {a['role']}: last run {figures}")
     return "\n".join(lines)
+
+
+def register(sub) -> None:
+    channel = sub.add_parser("channel", help="read or switch a running pair's channel configuration")
+    csub = channel.add_subparsers(dest="action", required=True)
+    show = csub.add_parser("show", help="both agents' configuration version and channel settings")
+    common.robot_id_option(show)
+    common.json_option(show, "print the agents' answers as JSON")
+    common.zenoh_client(show)
+    cset = csub.add_parser("set", help="switch the configuration on both agents at one step boundary")
+    common.robot_id_option(cset)
+    cset.add_argument("--mode", choices=MODES, help="channel mode")
+    cset.add_argument("--zeta", type=common.zeta, help="trigger parameter, in (0, 1)")
+    cset.add_argument("--trigger-form", choices=FORMS, help="the triggers' form (docs/robust-triggering.md)")
+    cset.add_argument("--trigger-margin", type=common.margin, metavar="M",
+                      help='the robust forms\' margin: "auto" or a number >= 0')
+    cset.add_argument("--compensation", choices=COMPENSATIONS, help="delay compensation")
+    cset.add_argument("--netem-sc", type=common.netem_spec, metavar="SPEC", help='robot-to-controller impairments, '
+                      'e.g. "delay 100ms loss 1%%" ("" for none); it replaces the run\'s delay_sc')
+    cset.add_argument("--netem-ca", type=common.netem_spec, metavar="SPEC", help="controller-to-robot impairments")
+    cset.add_argument("--delay-sc", type=common.seconds, metavar="S", help="robot-to-controller delay [s]")
+    cset.add_argument("--delay-ca", type=common.seconds, metavar="S", help="controller-to-robot delay [s]")
+    common.json_option(cset, "print the outcome as JSON")
+    common.zenoh_client(cset)
+    channel.set_defaults(func=cmd_channel)
+
+    st = sub.add_parser("status", help="the agents that are up: clock, mode, version, step, last figures")
+    common.json_option(st, "print them as JSON")
+    common.zenoh_client(st)
+    st.set_defaults(func=cmd_status)
+
+    stop = sub.add_parser("estop", help="stop the robot now (zero velocity; its run ends; no run starts until "
+                          "--release)")
+    common.robot_id_option(stop)
+    stop.add_argument("--release", action="store_true", help="release the e-stop: the robot agent serves runs again")
+    common.zenoh_client(stop)
+    stop.set_defaults(func=cmd_estop)
+
+
+def _with_session(args: argparse.Namespace, command) -> int:
+    """Open a session for an operator command, run command(session); ConsoleError exits 1."""
+    conf = zenoh_session.config(args)
+    if json.loads(conf.get_json("transport/unicast/open_timeout")) == 10000:  # Zenoh's default
+        conf.insert_json5("transport/unicast/open_timeout", "1500")  # a frozen agent: fail in 1.5 s, not 10
+    try:
+        session = open_session(conf, 0.0)
+    except SessionUnavailable as exc:
+        return common.fail(args, exc)
+    try:
+        return command(session)
+    except ConsoleError as exc:
+        return common.fail(args, exc)
+    finally:
+        close_session(session)
+
+
+def cmd_channel(args: argparse.Namespace) -> int:
+    if args.action == "show":
+        def show_agents(session):
+            agents = read(session, args.id)
+            if args.json:
+                common.print_json({"id": args.id, "agents": agents})
+            else:
+                print(format_agents(agents))
+            return 0
+        return _with_session(args, show_agents)
+    changes = {k: getattr(args, k) for k in CHANNEL_FIELDS if getattr(args, k) is not None}
+    if not changes:
+        raise ConfigError("nothing to change: give --mode, --zeta, --trigger-form, --trigger-margin, --compensation, "
+                          "--netem-sc, --netem-ca, --delay-sc or --delay-ca")
+
+    def switch(session):
+        result = change(session, args.id, changes)
+        if args.json:
+            common.print_json(result)
+        else:
+            settings = " ".join(f"{k}={v!r}" for k, v in changes.items())
+            print(f"robot {args.id}: version {result['version']} in force on both agents from step "
+                  f"{result['step']} (t = {result['t']:.3f} s): {settings}")
+        return 0
+    return _with_session(args, switch)
+
+
+def cmd_status(args: argparse.Namespace) -> int:
+    def show_status(session):
+        agents = status(session)
+        if args.json:
+            common.print_json({"agents": agents})
+        else:
+            print(format_agents(agents) if agents else "no agent is up (that this host can reach)")
+        return 0
+    return _with_session(args, show_status)
+
+
+def cmd_estop(args: argparse.Namespace) -> int:
+    def stop(session):
+        answer = estop(session, args.id, f"hil estop on {socket.gethostname()}", args.release)
+        print(f"robot {args.id}: {answer.get('message')}")
+        return 0 if answer.get("ok") else 1
+    return _with_session(args, stop)

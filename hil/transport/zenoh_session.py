@@ -17,7 +17,7 @@ import time
 import msgpack
 import zenoh
 
-from hil.descriptor import ConfigError
+from hil.protocol.descriptor import ConfigError
 
 DEFAULT_PORT = 7447
 

@@ -7,7 +7,7 @@
 - ``StateErrorTrigger``: the sensor-to-controller conditions as printed: e = state(t) - state(t_k)
   with (4.43) and (4.52) for the torque robot, (5.74) and (5.80) for the velocity robot.
 
-Each condition takes the run's form (hil.regularisation): ``thesis`` as printed, or a noise-robust
+Each condition takes the run's form (hil.control.regularisation): ``thesis`` as printed, or a noise-robust
 ``space`` or ``dynamic`` form with a margin.
 
 Matrix norms are spectral norms (for the diagonal gains, the largest entry); vector norms are
@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 from typing import Callable, NamedTuple, Sequence
 
 from hil.control.backstepping import LawOutput, error_form, wrap
-from hil.references import RefSample
-from hil.regularisation import TriggerForm, TriggerRule
+from hil.control.references import RefSample
+from hil.control.regularisation import TriggerForm, TriggerRule
 
 Vec = tuple[float, ...]
 

@@ -7,10 +7,31 @@ The robot agent listens on a free loopback port, the controller agent connects t
 
 from __future__ import annotations
 
+import argparse
 import json
 import socket
 import subprocess
 import sys
+
+from hil.cli import common
+
+
+def register(sub) -> None:
+    demo = sub.add_parser("demo", help="start a twin robot agent and a controller agent on localhost and run")
+    demo.add_argument("--scenario", default=common.HEADLINE, help=f"scenario (default {common.HEADLINE})")
+    common.clock_option(demo, "lockstep")
+    common.run_options(demo)
+    common.json_option(demo)
+    common.timeout_option(demo, "the agents' timeout for each other [s]")
+    demo.set_defaults(func=cmd_demo, agent=True)
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    scenario = common.robot_scenario(args, args.scenario)
+    code, figures = run(args, scenario)
+    if figures is not None:
+        common.print_figures(args, scenario, figures)
+    return code
 
 
 def free_port() -> int:

@@ -1,0 +1,44 @@
+"""The ``hil`` command line: one module per command group, sharing the option groups and argument
+types of ``hil.cli.common``. Bad arguments or configuration exit with code 2 and name the value; a
+run that cannot be done exits 1 and says why."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+from typing import Sequence
+
+from hil.cli import agents, console, demo, fleet, router, sim
+from hil.errors import ConfigError
+
+GROUPS = (sim, agents, demo, console, fleet, router)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="hil", description="Networked event-triggered control of mobile robots.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for group in GROUPS:
+        group.register(sub)
+    return parser
+
+
+def _exit_on_sigterm() -> None:
+    """SIGTERM ends an agent as Ctrl-C does: through its finally blocks, closing the Zenoh session."""
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if getattr(args, "agent", False):
+        _exit_on_sigterm()
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s", stream=sys.stderr)
+    try:
+        return args.func(args)
+    except KeyboardInterrupt:
+        print(f"hil {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except ConfigError as exc:
+        print(f"hil {args.command}: error: {exc}", file=sys.stderr)
+        return 2

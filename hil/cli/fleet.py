@@ -1,0 +1,88 @@
+"""``hil fleet host`` and ``hil fleet run``: a chapter-6 fleet over Zenoh."""
+
+from __future__ import annotations
+
+import argparse
+
+from hil import scenarios
+from hil.cli import common
+from hil.errors import ConfigError
+
+
+def register(sub) -> None:
+    fleet = sub.add_parser("fleet", help="a chapter-6 fleet over Zenoh: host its agents, or launch it on localhost")
+    fsub = fleet.add_subparsers(dest="fleet_command", required=True)
+    frun = fsub.add_parser("run", help="run a fleet scenario over Zenoh on localhost, one process per agent "
+                                       "or --processes K, and print its figures")
+    frun.add_argument("scenario", help="a shipped fleet scenario's name or a TOML file")
+    frun.add_argument("--processes", type=common.count, metavar="K",
+                      help="host the agents in K processes (default: one process per agent)")
+    frun.add_argument("--port", type=common.port, default=7460, metavar="PORT",
+                      help="the launcher's router listens on tcp/127.0.0.1:PORT (default 7460)")
+    _options(frun)
+    common.json_option(frun)
+    fhost = fsub.add_parser("host", help="run some agents of a fleet scenario (every run) over Zenoh")
+    fhost.add_argument("scenario", help="a shipped fleet scenario's name or a TOML file")
+    fhost.add_argument("--agents", type=common.agents, required=True, metavar="IDS",
+                       help="comma-separated agent ids: leader, f1, f2, ...")
+    _options(fhost)
+    common.zenoh_client(fhost)
+    fleet.set_defaults(func=cmd_fleet, agent=True)
+
+
+def _options(p: argparse.ArgumentParser) -> None:
+    """The options that choose and change a fleet scenario's runs (as hil sim's)."""
+    p.add_argument("--fleet", type=common.robot_id, default="fleet", help="the fleet's id, the prefix of its agents' keys")
+    p.add_argument("--mode", choices=("tt", "ca"), help="keep the runs of this mode and the tt baseline")
+    p.add_argument("--zeta", type=common.zetas, help="trigger parameter(s), comma-separated, each in (0, 1)")
+    p.add_argument("--set", type=common.assignment, action="append", default=[], metavar="KEY=VALUE",
+                   help="change a run key in every run (TOML value), e.g. --set netem='\"loss 10%%\"'")
+    p.add_argument("--seed", type=int, help="seed of every link's random streams")
+    common.timeout_option(p, "give up when an agent is silent this long")
+
+
+def fleet_scenario(args: argparse.Namespace, origin: str, data: dict):
+    """A fleet scenario with the command line's changes: --set, --zeta, --seed, --mode."""
+    from hil.consensus import scenario as fleet_loader
+
+    for option in ("delay_sc", "delay_ca", "netem_sc", "netem_ca"):
+        if getattr(args, option, None) is not None:
+            raise ConfigError(f"--{option.replace('_', '-')} does not apply to {origin!r}, a fleet: its links are set"
+                              f" with --set netem=SPEC (every link) and its input delay with --set tau=S")
+    fleet = fleet_loader.load(origin, data, args.set, args.zeta, seed=args.seed)
+    if args.mode:
+        if args.mode == "sc" or not any(r.mode == args.mode for r in fleet.runs):
+            raise ConfigError(f"scenario {fleet.name!r} has no run of mode {args.mode!r}")
+        keep = [i for i, r in enumerate(fleet.runs) if r.mode in (args.mode, "tt")]
+        fleet.runs, fleet.thesis = [fleet.runs[i] for i in keep], [fleet.thesis[i] for i in keep]
+    return fleet
+
+
+def cmd_fleet(args: argparse.Namespace) -> int:
+    import zenoh
+
+    from hil.consensus import process, report
+    from hil.transport import zenoh_session
+
+    origin, data = scenarios.read(args.scenario)
+    if data.get("kind") != scenarios.FLEET:
+        raise ConfigError(f"scenario {origin!r} is not a fleet (kind = \"consensus\")")
+    fleet = fleet_scenario(args, origin, data)
+    if args.fleet_command == "host":
+        unknown = [a for a in args.agents if a not in process.agent_ids(fleet.runs[0])]
+        if unknown:
+            raise ConfigError(f"--agents: {', '.join(unknown)} not in the fleet of {fleet.name!r}")
+        return process.host(zenoh_session.config(args), args.fleet, fleet.runs, args.agents, args.timeout)
+    host_args = [args.scenario, *(x for a in args.set for x in ("--set", a.text))]
+    for option in ("mode", "seed"):
+        if getattr(args, option) is not None:
+            host_args += [f"--{option}", str(getattr(args, option))]
+    if args.zeta:
+        host_args += ["--zeta", ",".join(repr(z) for z in args.zeta)]
+    try:
+        figures = process.launch(zenoh.Config(), f"tcp/127.0.0.1:{args.port}", args.fleet, fleet.runs, host_args,
+                                 args.processes, args.timeout)
+    except (process.FleetFailed, zenoh_session.SessionUnavailable) as exc:
+        return common.fail(args, exc, "fleet run")
+    common.print_figures(args, fleet, figures, report.table)
+    return 0

@@ -1,0 +1,106 @@
+"""``hil scenarios`` and ``hil sim``: the shipped scenarios, and any scenario run in-process."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from hil import scenarios
+from hil.cli import common
+from hil.cli.fleet import fleet_scenario
+from hil.errors import ConfigError
+
+# the options of hil sim that a strict-feedback benchmark has no use for: it has no robot channels or netem
+NOT_FOR_BENCHMARKS = ("mode", "delay_sc", "delay_ca", "netem_sc", "netem_ca")
+
+
+def register(sub) -> None:
+    ls = sub.add_parser("scenarios", help="list the shipped scenarios")
+    common.json_option(ls, "print them as JSON")
+    ls.set_defaults(func=cmd_scenarios)
+
+    sim = sub.add_parser("sim", help="run a scenario in-process and print its figures")
+    sim.add_argument("scenario", help="a shipped scenario's name or a TOML file")
+    common.run_options(sim)
+    common.json_option(sim)
+    sim.add_argument("--plots", metavar="DIR", help="write PNG figures into DIR")
+    sim.set_defaults(func=cmd_sim)
+
+
+def cmd_scenarios(args: argparse.Namespace) -> int:
+    from hil.consensus import scenario as fleet_loader
+    from hil.strict_feedback import benchmark
+
+    rows = []
+    for name in scenarios.available():
+        origin, data = scenarios.read(name)
+        if benchmark.is_benchmark(data):
+            sc = benchmark.load(origin, data)
+        elif data.get("kind") == scenarios.FLEET:
+            sc = fleet_loader.load(origin, data)
+        else:
+            sc = scenarios.load(name)
+        rows.append({"name": name, "title": sc.title, "source": sc.source, "runs": len(sc.runs)})
+    if args.json:
+        common.print_json(rows)
+    else:
+        width = max(len(r["name"]) for r in rows)
+        for r in rows:
+            print(f"{r['name'].ljust(width)}  {r['title']} ({r['source']}; {r['runs']} runs)")
+    return 0
+
+
+def cmd_sim(args: argparse.Namespace) -> int:
+    from hil.strict_feedback import benchmark
+
+    origin, data = scenarios.read(args.scenario)
+    if benchmark.is_benchmark(data):
+        return _sim_benchmark(args, origin, data)
+    if data.get("kind") == scenarios.FLEET:
+        return _sim_fleet(args, origin, data)
+    from hil.mobile import sim
+
+    scenario = common.robot_scenario(args, args.scenario)
+    if args.plots:
+        common.make_directory(args.plots)
+    results = [sim.run(spec.descriptor) for spec in scenario.runs]
+    return _emit(args, scenario, results, None, "hil.mobile.plots")
+
+
+def _sim_benchmark(args: argparse.Namespace, origin: str, data: dict) -> int:
+    """hil sim on a chapter-2 or -3 benchmark: its runs in-process, Table 2.1's layout."""
+    from hil.strict_feedback import benchmark
+    from hil.strict_feedback import report
+
+    for option in NOT_FOR_BENCHMARKS:
+        if getattr(args, option) is not None:
+            raise ConfigError(f"--{option.replace('_', '-')} does not apply to {origin!r}, a strict-feedback benchmark"
+                              f" (its delays are the runs' tau; use --set tau=S)")
+    seed = [("seed", args.seed)] if args.seed is not None else []  # of the measurement noise (sensor_noise)
+    bench = benchmark.load(origin, data, list(args.set) + seed, args.zeta)
+    if args.plots:
+        common.make_directory(args.plots)
+    results = [benchmark.simulate_run(run) for run in bench.runs]
+    return _emit(args, bench, results, report.table, "hil.strict_feedback.plots")
+
+
+def _sim_fleet(args: argparse.Namespace, origin: str, data: dict) -> int:
+    """hil sim on a chapter-6 fleet: its runs in-process, Tables 6.1 / 6.2's layout."""
+    from hil.consensus import fleet, report
+
+    scenario = fleet_scenario(args, origin, data)
+    if args.plots:
+        common.make_directory(args.plots)
+    results = [fleet.simulate(run) for run in scenario.runs]
+    return _emit(args, scenario, results, report.table, "hil.consensus.plots")
+
+
+def _emit(args: argparse.Namespace, scenario, results: list, table, plots: str) -> int:
+    """Print the runs' figures (JSON, or the scenario's table) and write the figures of module
+    ``plots`` when --plots asks."""
+    common.print_figures(args, scenario, [r.figures for r in results], table)
+    if args.plots:
+        for path in importlib.import_module(plots).write(results, args.plots, scenario.name):
+            print(f"wrote {path}", file=sys.stderr)
+    return 0
