@@ -67,7 +67,7 @@ def main(sizes: list[int]) -> None:
                 two, f2 = timed(["fleet", "run", str(path), "--processes", "2", "--timeout", "60"])
                 same = all({k: v for k, v in f.items() if k != "processes"} == figures for f in (f1, f2))
                 events = sum(a["events"] for a in figures["agents"]) / n
-                print(f"{kind:<6} {n:>4}  {T / sim:>10.1f}  {T / one:>16.2f}  {T / two:>18.2f}  {str(same):>12}"
+                print(f"{kind:<6} {n:>4}  {T / sim:>10.1f}  {T / one:>16.2f}  {T / two:>18.2f}  {same!s:>12}"
                       f"  {events:.0f}")
 
 

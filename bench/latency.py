@@ -77,7 +77,8 @@ def main() -> None:
     rtts = ping(endpoint, args.seconds)
     other.wait()
     bare50, bare99 = (1e3 * v for v in percentiles(rtts))
-    print(f"bare Zenoh ping-pong at {1 / PERIOD:.0f} Hz: p50 {bare50:.3f} ms, p99 {bare99:.3f} ms ({len(rtts)} round trips)")
+    print(f"bare Zenoh ping-pong at {1 / PERIOD:.0f} Hz: p50 {bare50:.3f} ms, p99 {bare99:.3f} ms"
+          f" ({len(rtts)} round trips)")
     demo = subprocess.run([sys.executable, "-m", "hil.cli", "demo", "--scenario", "ch5-lemniscate", "--mode", "tt",
                            "--clock", "realtime", "--set", f"T={args.seconds:g}", "--json"],
                           capture_output=True, text=True, check=True)

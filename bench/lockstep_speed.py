@@ -26,8 +26,8 @@ def main() -> None:
     runs = json.loads(out)["runs"]
     for spec, run in zip(scenarios.load("ch5-lemniscate", mode="ca", zetas=[0.8]).runs, runs):
         t0 = time.perf_counter()
-        sim.run(spec.descriptor)
-        local = spec.descriptor.T / (time.perf_counter() - t0)
+        sim.run(spec)
+        local = spec.T / (time.perf_counter() - t0)
         over_zenoh = run["T"] / run["wall_time_s"]
         print(f"{run['label']:22s} lockstep over Zenoh: real-time factor {over_zenoh:6.1f}; "
               f"in process: {local:6.1f}; ratio {local / over_zenoh:4.1f}")

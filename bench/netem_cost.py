@@ -3,9 +3,9 @@
 Run: python bench/netem_cost.py [--messages N]
 
 Offers N messages to a channel and takes them at step boundaries (every 20 ms of virtual time,
-one message per ms), for: no emulation (a plain list), the channel with no impairment, a constant delay, delay with jitter
-and a distribution, loss gemodel, and everything together with rate and duplicate. Prints the
-microseconds per message and the ratio to no emulation.
+one message per ms), for: no emulation (a plain list), the channel with no impairment, a constant
+delay, delay with jitter and a distribution, loss gemodel, and everything together with rate and
+duplicate. Prints the microseconds per message and the ratio to no emulation.
 """
 
 from __future__ import annotations

@@ -27,9 +27,9 @@ import json
 import os
 
 from hil import scenarios
-from hil.mobile import sim
-from hil.consensus import fleet, scenario as fleet_scenario
+from hil.consensus import fleet
 from hil.control.metrics import usage_pct
+from hil.mobile import sim
 
 NOISE = [0.001, 0.001, 0.002, 0.002, 0.002]
 LEVELS = {
@@ -51,7 +51,7 @@ def _runs(scheme: str, level: dict, forms, seed: int, T: float | None = None) ->
     if compensation:
         overrides.append(("compensation", compensation))
     base = scenarios.load(name, overrides, mode=mode, zetas=[zeta] if zeta else None).runs
-    tt, event = base[0].descriptor, base[1].descriptor
+    tt, event = base[0], base[1]
     out = {"tt": sim.run(tt)}
     for form in forms:
         out[form] = sim.run(type(event).from_dict({**event.to_dict(), "trigger_form": form}))
@@ -99,11 +99,10 @@ def long_table(seed: int) -> dict:
 
 
 def fleet_table(seed: int) -> dict:
-    origin, data = scenarios.read("ch6-consensus")
     out = {}
     for form in ("thesis", "dynamic"):
         noisy = [*LEVELS["noisy"].items(), ("trigger_form", form)]
-        runs = fleet_scenario.load(origin, data, noisy, seed=seed).runs
+        runs = scenarios.load("ch6-consensus", [*noisy, ("seed", seed)]).runs
         figures = {r.label: fleet.simulate(r).figures for r in runs}
         tt = figures.pop("time-triggered")["agents"]
         out[form] = {label: [{"id": a["id"], "usage_pct": a["bandwidth_usage_pct"],
@@ -115,20 +114,23 @@ def fleet_table(seed: int) -> dict:
 
 def adaptation_table(seed: int) -> dict:
     runs = scenarios.load("ch4-circle", [("seed", seed), *LEVELS["noisy"].items(), ("T", 600.0)]).runs
-    tt, base = runs[1].descriptor, runs[3].descriptor  # time-triggered and controller-side, with the uncertainty
+    tt, base = runs[1], runs[3]  # time-triggered and controller-side, with the uncertainty
     tt_err = sim.run(tt).figures["max_err_second_half"]
+
+    def mean(rows: list, i: int) -> float:
+        return sum(r[i] for r in rows) / len(rows)
+
     out = {}
     for form in ("thesis", "dynamic"):
         desc = type(base).from_dict({**base.to_dict(), "trigger_form": form})
         f = sim.run(desc).figures
         early = [e for e in f["estimates"] if 100.0 <= e[0] < 200.0]
         late = [e for e in f["estimates"] if e[0] >= 500.0]
-        mean = (lambda rows, i: sum(r[i] for r in rows) / len(rows))
         out[form] = {"sigma_modification": f["sigma_modification"],
                      "projection_pct": 100.0 * f["projection_steps"] / desc.steps,
                      "theta_hat": [mean(early, 1), mean(late, 1)], "g_hat": [mean(early, 2), mean(late, 2)],
-                     "max_err_second_half": f["max_err_second_half"], "error_ratio": f["max_err_second_half"] / tt_err,
-                     "usage_pct": f["usage_actuator_pct"]}
+                     "max_err_second_half": f["max_err_second_half"],
+                     "error_ratio": f["max_err_second_half"] / tt_err, "usage_pct": f["usage_actuator_pct"]}
     return out
 
 
@@ -148,7 +150,8 @@ def _print_adaptation(table: dict) -> None:
     for form, f in table.items():
         print(f"{form:<8} sigma {f['sigma_modification']:<5g} projection {f['projection_pct']:6.2f} %  "
               f"|Theta-hat| {f['theta_hat'][0]:.3f} -> {f['theta_hat'][1]:.3f}  "
-              f"|G-hat| {f['g_hat'][0]:.3f} -> {f['g_hat'][1]:.3f}  max error (2nd half) {f['max_err_second_half']:.4f} m"
+              f"|G-hat| {f['g_hat'][0]:.3f} -> {f['g_hat'][1]:.3f}  "
+              f"max error (2nd half) {f['max_err_second_half']:.4f} m"
               f" = {f['error_ratio']:.2f} x the time-triggered run's, usage {f['usage_pct']:.2f} %")
 
 

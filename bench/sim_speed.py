@@ -21,13 +21,13 @@ import time
 import numpy as np
 
 from hil import scenarios
-from hil.mobile import sim
 from hil.control.backstepping import alpha1_dot, tracking_errors
 from hil.control.references import Lemniscate
+from hil.mobile import sim
 
 
 def real_time_factor(repeat: int) -> list[float]:
-    desc = scenarios.load("ch5-lemniscate", mode="ca", zetas=[0.8]).runs[1].descriptor
+    desc = scenarios.load("ch5-lemniscate", mode="ca", zetas=[0.8]).runs[1]
     out = []
     for _ in range(repeat):
         t0 = time.perf_counter()
@@ -41,7 +41,7 @@ def sweep_seconds() -> tuple[float, int]:
     specs = scenarios.load("ch5-lemniscate", mode="ca", zetas=zetas).runs
     t0 = time.perf_counter()
     for s in specs:
-        sim.run(s.descriptor)
+        sim.run(s)
     return time.perf_counter() - t0, len(specs)
 
 

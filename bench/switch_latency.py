@@ -27,10 +27,10 @@ from pathlib import Path
 import zenoh
 
 from hil.cli import console
-from hil.protocol import keys
-from hil.transport.zenoh_session import answers
 from hil.cli.demo import free_port
 from hil.control.metrics import percentiles
+from hil.protocol import keys
+from hil.transport.zenoh_session import answers
 
 HIL = [sys.executable, "-m", "hil.cli"]
 SCENARIO = """name = "bench-switch"

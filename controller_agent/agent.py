@@ -20,19 +20,20 @@ from __future__ import annotations
 
 import math
 from collections import Counter, deque
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
-from hil.protocol import keys, messages
-from hil.control.sampling import at_or_before
-from hil.control.compensator import AuxiliaryCompensator
 from hil.control.backstepping import AdaptiveBackstepping, Gains, LawOutput
-from hil.protocol.descriptor import RunDescriptor
-from hil.protocol.messages import CommandMsg, StateMsg
+from hil.control.compensator import AuxiliaryCompensator
 from hil.control.patrolbot import quantised_command
 from hil.control.predictor import StatePredictor
 from hil.control.references import make_reference
-from hil.transport import Transport
+from hil.control.sampling import at_or_before
 from hil.control.triggers import LyapunovTrigger, norm
+from hil.protocol import keys, messages
+from hil.protocol.descriptor import RunDescriptor
+from hil.protocol.messages import CommandMsg, StateMsg
+from hil.transport import Transport
 
 SENT_KEPT = 1000  # commands whose send times are kept for matching echoed sequence numbers
 ESTIMATES_EVERY = 10.0  # [s] of run time between the records of |Theta-hat| and |G-hat|
@@ -69,15 +70,15 @@ class ControllerAgent:
         self.gains = Gains(tuple(desc.gain("c1")), tuple(desc.gain("c2")), desc.gain("kappa1"),
                            tuple(desc.gain("gamma1")), tuple(desc.gain("gamma2")))
         self.law = AdaptiveBackstepping(model, self.gains, theta0, p0, feedforward=desc.mode != "sc",
-                                        adaptive=desc.adaptation, box=tuple(desc.projection),
+                                        adaptive=desc.adaptation, box=desc.projection,
                                         leakage=desc.leakage)
         self.compensator: AuxiliaryCompensator | None = None
         self.predictor: StatePredictor | None = None
         self._held_back = 0.0  # the largest error the margins of earlier versions' triggers held back
-        self.trigger: LyapunovTrigger | None = None
+        self.trigger: LyapunovTrigger
         self._configure(desc)
         self.latest: StateMsg | None = None
-        self.u_et: tuple[float, float] = (0.0, 0.0)
+        self.u_et: tuple[float, ...] = (0.0, 0.0)
         self.history: deque = deque([(-math.inf, (0.0, 0.0))])  # (send time, u^ET)
         self.seq = 0
         self.sent_at: dict[int, float] = {}  # send time [s] of the last SENT_KEPT commands, by seq
@@ -93,8 +94,6 @@ class ControllerAgent:
         self.desc = desc
         self.law.feedforward = desc.mode != "sc"
         self.law.leakage = desc.leakage
-        if self.trigger is not None:  # a live change: the new version's trigger starts afresh
-            self._held_back = max(self._held_back, self.trigger.rule.held_back)
         self.trigger = LyapunovTrigger(desc.zeta, self.gains.c1, self.gains.c2, desc.trigger())
         tau_ca = desc.nominal_delay("ca")
         if desc.compensation != "eta":
@@ -110,6 +109,8 @@ class ControllerAgent:
 
     def reconfigure(self, desc: RunDescriptor, k: int) -> None:
         """Take version ``desc.version`` of the channel configuration from step k on (a new phase)."""
+        # the new version's trigger starts afresh
+        self._held_back = max(self._held_back, self.trigger.rule.held_back)
         self._configure(desc)
         self._phases.append((desc.version, k, self._counters()))
 
@@ -175,7 +176,9 @@ class ControllerAgent:
     def _state(self) -> tuple:
         if self.predictor:
             x = self.predictor.x_hat
+            assert x is not None, "an update follows a measurement"
             return x[:3], x[3:]
+        assert self.latest is not None, "an update follows a state"
         return self.latest.q, self.latest.nu
 
     def _update(self, k: int, t: float, measured: bool = True) -> None:
@@ -212,6 +215,7 @@ class ControllerAgent:
     def _send(self, k: int, t: float, out: LawOutput) -> None:
         """Send u, in the robot's command units where it takes ARCOS's (so that the compensator and
         the predictor work with the command the robot obeys)."""
+        assert self.latest is not None, "a command answers a state"
         u = self.u_et = quantised_command(out.u) if self.desc.arcos_actuation else out.u
         self.history.append((t, u))
         self.sent_at[self.seq] = t
@@ -232,11 +236,14 @@ class ControllerAgent:
         phases = [{"version": v, "start_step": a, "end_step": b, **self._figures(a, b, c, later)}
                   for (v, a, c), b, later in zip(self._phases, ends, counters)]
         return {**self._figures(0, steps, self._phases[0][2], counters[-1]), "phases": phases,
-                "estimates": self.trace.estimates, "margin_held_back": max(self._held_back, self.trigger.rule.held_back)}
+                "estimates": self.trace.estimates,
+                "margin_held_back": max(self._held_back, self.trigger.rule.held_back)}
 
     def _figures(self, a: int, b: int, start: dict, end: dict) -> dict:
         """Figures over steps a .. b - 1; counters as their growth from ``start`` to ``end``."""
-        inside = (lambda steps: [k for k in steps if a <= k < b])
+        def inside(steps: Iterable[int]) -> list[int]:
+            return [k for k in steps if a <= k < b]
+
         updates = inside(round(t / self.desc.dt) for t in self.trace.t)
         return {"control_updates": len(updates), "tx_actuator": len(inside(self.trace.commands)),
                 "sent": inside(self.trace.sent), "j_positive_steps": len(inside(self.trace.j_positive)),

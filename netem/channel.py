@@ -20,7 +20,6 @@ from typing import Any
 from netem import impairments as imp
 from netem.spec import Spec, parse
 
-
 TIME_EPS = 1e-9  # [s] a message due within this of a step boundary is due at it
 
 
@@ -62,7 +61,8 @@ class Channel:
         # like the kernel's, it restarts the gap counter and the loss model's state
         tag = f"{self.name}:" + (f"{self._changes}:" if self._changes and spec.seed is None else "")
         self._changes += 1
-        self._delay = imp.Delay(spec.delay, spec.jitter, spec.delay_corr, spec.distribution, imp.stream(seed, tag + "delay"))
+        self._delay = imp.Delay(spec.delay, spec.jitter, spec.delay_corr, spec.distribution,
+                                imp.stream(seed, tag + "delay"))
         self._loss = imp.make_loss(spec.loss, imp.stream(seed, tag + "loss"))
         self._duplicate = imp.Bernoulli(spec.duplicate, spec.duplicate_corr, imp.stream(seed, tag + "duplicate"))
         self._reorder = imp.Bernoulli(spec.reorder, spec.reorder_corr, imp.stream(seed, tag + "reorder"))
@@ -125,7 +125,7 @@ class Channel:
         """Messages whose time to send is at or before ``now`` [s], by sequence number."""
         out = []
         while self._queue and self._queue[0][0] <= now + TIME_EPS:
-            send, order, msg, arrival = heapq.heappop(self._queue)
+            send, _order, msg, arrival = heapq.heappop(self._queue)
             self.delays.append(send - arrival)
             out.append(msg)
         del self._times[:len(out)]
@@ -163,10 +163,15 @@ def combined_stats(channels: list[Channel]) -> dict:
     ``spec`` lists their specs in order, ``|``-separated)."""
     d = [x for c in channels for x in c.delays]
     mean = sum(d) / len(d) if d else None
-    std = math.sqrt(sum((x - mean) ** 2 for x in d) / len(d)) if d else None
+    std = math.sqrt(sum((x - mean) ** 2 for x in d) / len(d)) if mean is not None else None
     p50, p99 = percentiles(d)
-    ms = (lambda x: None if x is None else 1e3 * x)
-    total = (lambda name: sum(getattr(c, name) for c in channels))
+
+    def ms(x: float | None) -> float | None:
+        return None if x is None else 1e3 * x
+
+    def total(name: str) -> int:
+        return sum(getattr(c, name) for c in channels)
+
     return {"spec": " | ".join(c.spec.text() for c in channels), "offered": total("offered"),
             "delivered": total("delivered"), "dropped": dict(sum((c.dropped for c in channels), Counter())),
             "duplicated": total("duplicated"), "reordered": total("reordered"),

@@ -141,5 +141,7 @@ def make_loss(loss: tuple, rng: random.Random):
     if kind == "random":
         return Bernoulli(params[0], params[1], rng)
     if kind == "state":
-        return FourState(*params, rng)
-    return GilbertElliott(*params, rng)
+        p13, p31, p32, p23, p14 = params
+        return FourState(p13, p31, p32, p23, p14, rng)
+    p, r, one_h, one_k = params
+    return GilbertElliott(p, r, one_h, one_k, rng)

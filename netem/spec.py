@@ -17,7 +17,6 @@ import re
 from dataclasses import dataclass
 
 
-
 class SpecError(ValueError):
     """A netem spec that cannot be parsed; the message names the offending word."""
 
@@ -103,7 +102,8 @@ class _Words:
     def take(self, needs: str = "") -> str:
         if self.i >= len(self.words):
             after = self.words[-1] if self.words else ""
-            raise SpecError(f"{self.where}: {after!r} needs {needs or 'a value'}, and {' '.join(self.words)!r} ends there")
+            raise SpecError(f"{self.where}: {after!r} needs {needs or 'a value'}, and {' '.join(self.words)!r}"
+                            f" ends there")
         self.i += 1
         return self.words[self.i - 1]
 
@@ -194,7 +194,8 @@ def parse(text: str, where: str = "netem") -> Spec:
         elif word == "inorder":
             kw["inorder"] = True
         else:
-            raise w.error("unknown word (delay, distribution, loss, duplicate, reorder, rate, limit, seed, inorder)", word)
+            raise w.error("unknown word (delay, distribution, loss, duplicate, reorder, rate, limit, seed, inorder)",
+                          word)
     spec = Spec(**kw)
     if spec.distribution != "uniform" and not (spec.delay and spec.jitter):
         raise SpecError(f"{where}: 'distribution' needs both a delay and a jitter in {text!r}")
@@ -205,7 +206,7 @@ def parse(text: str, where: str = "netem") -> Spec:
     if spec.reorder and not spec.gap:
         spec = Spec(**{**kw, "gap": 1})
     if spec.loss and spec.loss[0] == "state":
-        _, p13, p31, p32, p23, p14 = spec.loss
+        _, p13, p31, p32, _p23, p14 = spec.loss
         if p13 + p14 > 1.0 or p31 + p32 > 1.0:
             raise SpecError(f"{where}: loss state: p13 + p14 and p31 + p32 must each be at most 100% in {text!r}")
     return spec

@@ -24,12 +24,12 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 
-from hil.protocol import keys, messages
 from hil.control import metrics
 from hil.control.backstepping import wrap
+from hil.control.references import make_reference
+from hil.protocol import keys, messages
 from hil.protocol.descriptor import RunDescriptor
 from hil.protocol.messages import CommandMsg, StateMsg
-from hil.control.references import make_reference
 from hil.transport import Transport
 from robot_agent.adapters.base import RobotAdapter
 from robot_agent.smart_sensor import SmartSensor
@@ -74,7 +74,7 @@ class RobotAgent:
         self._held_back = 0.0  # the largest error the margins of earlier versions' sensors held back
         self.reference = make_reference(desc.reference, desc.initial_pose)
         self.held: CommandMsg | None = None
-        self.u: tuple[float, float] = (0.0, 0.0)  # the input held at the robot, clamped
+        self.u: tuple[float, ...] = (0.0, 0.0)  # the input held at the robot, clamped
         self.applied_at = 0.0  # when the held command was applied [s], robot clock
         # sc: the last event's (seq, time) until a command computed from it (or later) arrives; an
         # event unanswered after the round trip (plus 3 dt) was lost and is sent again
@@ -147,7 +147,7 @@ class RobotAgent:
                 continue
             if self.awaiting and msg.state_seq >= self.awaiting[0]:
                 self.awaiting = None
-            if self.halted and not self._fresh(msg):
+            if self.halted and not self._fresh(msg, self.halted[1]):
                 continue  # computed before the halt: not applied, not held
             if self.halted:
                 self.halts[-1]["resumed"] = now
@@ -156,10 +156,10 @@ class RobotAgent:
             self.u = self._clamp(msg.u)
             self.adapter.command(self.u)
 
-    def _fresh(self, msg: CommandMsg) -> bool:
-        """msg was computed from a state sampled at or after the halt."""
+    def _fresh(self, msg: CommandMsg, halted_at: float) -> bool:
+        """msg was computed from a state sampled at or after the halt, at ``halted_at`` [s]."""
         sent = self.trace.sent
-        return 0 <= msg.state_seq < len(sent) and sent[msg.state_seq] * self.desc.dt >= self.halted[1] - 1e-9
+        return 0 <= msg.state_seq < len(sent) and sent[msg.state_seq] * self.desc.dt >= halted_at - 1e-9
 
     def record_input(self) -> None:
         """Record the input held over the step that ends now."""
@@ -171,7 +171,7 @@ class RobotAgent:
             return True
         return False
 
-    def _clamp(self, u) -> tuple[float, float]:
+    def _clamp(self, u) -> tuple[float, ...]:
         out = tuple(max(-m, min(m, float(x))) for x, m in zip(u, self.limits))
         if out != tuple(u):
             self.clamped += 1

@@ -7,12 +7,12 @@ the last virtual control alpha1) and the held command from the last command mess
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
-from hil.protocol.descriptor import RunDescriptor
-from hil.protocol.messages import CommandMsg
 from hil.control.references import RefSample
 from hil.control.triggers import Estimates, StateErrorTrigger, TrackingErrorHoldTrigger
+from hil.protocol.descriptor import RunDescriptor
+from hil.protocol.messages import CommandMsg
 
 
 class SmartSensor:
@@ -26,6 +26,7 @@ class SmartSensor:
 
     def __init__(self, desc: RunDescriptor):
         args = (desc.zeta, tuple(desc.gain("c1")), tuple(desc.gain("c2")), desc.gain("lipschitz"), desc.trigger())
+        self.trigger: TrackingErrorHoldTrigger | StateErrorTrigger
         if desc.sensor_trigger == "hold":
             self.trigger = TrackingErrorHoldTrigger(*args)
         else:

@@ -65,7 +65,8 @@ def test_imports_point_down_the_layers(path):
         other = _package(name)
         if other is None or other == own:
             continue
-        assert LAYER[other] < LAYER[own], f"{_module(path)} ({own}, layer {LAYER[own]}) imports {name} (layer {LAYER[other]})"
+        assert LAYER[other] < LAYER[own], \
+            f"{_module(path)} ({own}, layer {LAYER[own]}) imports {name} (layer {LAYER[other]})"
 
 
 def test_at_most_six_modules_directly_under_hil():

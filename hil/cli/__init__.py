@@ -8,7 +8,7 @@ import argparse
 import logging
 import signal
 import sys
-from typing import Sequence
+from collections.abc import Sequence
 
 from hil.cli import agents, console, demo, fleet, router, sim
 from hil.errors import ConfigError

@@ -76,7 +76,7 @@ def cmd_controller(args: argparse.Namespace) -> int:
 
     scenario = common.robot_scenario(args, args.scenario)
     try:
-        figures = process.main(zenoh_session.config(args), args.id, [s.descriptor for s in scenario.runs],
+        figures = process.main(zenoh_session.config(args), args.id, [s for s in scenario.runs],
                                args.timeout)
     except process.RunFailed as exc:
         return common.fail(args, exc)

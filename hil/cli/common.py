@@ -8,11 +8,11 @@ import argparse
 import json
 import math
 import os
-import tomllib
 import sys
+import tomllib
 
 from hil.errors import ConfigError
-from hil.protocol.descriptor import CLOCKS, COMPENSATIONS, MODES
+from hil.protocol.descriptor import CLOCKS, MODES
 from hil.transport import zenoh_session
 
 HEADLINE = "ch5-lemniscate"
@@ -104,7 +104,8 @@ def sip_cycle(text: str) -> float:
 def accels(text: str) -> tuple[int, int, int, int]:
     parts = text.split(",")
     if len(parts) != 4 or not all(p.strip().isdigit() and int(p) <= 32767 for p in parts):
-        raise argparse.ArgumentTypeError(f"{text!r} is not four whole numbers 0-32767 (mm/s^2, mm/s^2, deg/s^2, deg/s^2)")
+        raise argparse.ArgumentTypeError(f"{text!r} is not four whole numbers 0-32767"
+                                         f" (mm/s^2, mm/s^2, deg/s^2, deg/s^2)")
     return tuple(int(p) for p in parts)  # type: ignore[return-value]
 
 
@@ -241,8 +242,8 @@ def robot_scenario(args: argparse.Namespace, name: str):
         value = getattr(args, key, None)
         if value is not None:
             overrides.append((key, value))
-    scenario = scenarios.load(name, overrides, mode=args.mode, zetas=args.zeta)
-    if args.mode and args.mode != "tt" and not any(s.descriptor.mode == args.mode for s in scenario.runs):
+    scenario = scenarios.load(name, overrides, mode=args.mode, zetas=args.zeta, kinds=[scenarios.ROBOT])
+    if args.mode and args.mode != "tt" and not any(s.mode == args.mode for s in scenario.runs):
         raise ConfigError(f"scenario {scenario.name!r} has no run of mode {args.mode!r}")
     return scenario
 

@@ -20,8 +20,10 @@ import zenoh
 
 from hil.cli import common
 from hil.control.regularisation import FORMS
+from hil.errors import ConfigError
 from hil.protocol import keys
-from hil.protocol.descriptor import CHANNEL_FIELDS, COMPENSATIONS, MODES, ConfigError, RunDescriptor
+from hil.protocol.control import AgentsAnswer, Answer, ChangeRequest, EStopAnswer, EStopRequest
+from hil.protocol.descriptor import CHANNEL_FIELDS, COMPENSATIONS, MODES, RunDescriptor
 from hil.transport import zenoh_session
 from hil.transport.zenoh_session import SessionUnavailable, answers, close_session, open_session
 
@@ -53,9 +55,8 @@ def _up(session: zenoh.Session, robot_id: str) -> None:
 def read(session: zenoh.Session, robot_id: str) -> list[dict]:
     """The pair's state: the robot agent's answer, then its controllers'."""
     _up(session, robot_id)
-    for answer in answers(session, keys.channel(robot_id, "robot")):
-        if isinstance(answer.get("agents"), list):
-            return answer["agents"]
+    for answer in answers(session, keys.channel(robot_id, "robot"), kind=AgentsAnswer):
+        return [agent.model_dump() for agent in answer.agents]
     raise ConsoleError(f"robot {robot_id!r} is up but its agent did not answer within {ASK_TIMEOUT:g} s")
 
 
@@ -69,14 +70,14 @@ def change(session: zenoh.Session, robot_id: str, changes: dict) -> dict:
         raise ConsoleError(f"robot {robot_id!r} is {robot.get('state', 'not running')}: no run to change")
     current = RunDescriptor.from_dict(robot["descriptor"])
     new = current.changed(changes)  # ConfigError names the value
-    request = {"op": "set", "from": current.version, "changes": changes, "expires": robot["now"] + SET_TIMEOUT}
-    replies = answers(session, keys.channel(robot_id, "robot"), request, SET_TIMEOUT + 1.0)
+    request = ChangeRequest(from_version=current.version, changes=changes, expires=robot["now"] + SET_TIMEOUT)
+    replies = answers(session, keys.channel(robot_id, "robot"), request, SET_TIMEOUT + 1.0, kind=Answer)
     if not replies:
         raise ConsoleError(f"robot {robot_id!r} did not answer the change within {SET_TIMEOUT:g} s; it expires "
                            f"unapplied (version {current.version} stays in force)")
-    result = replies[0]
-    if not result.get("ok"):
-        raise ConsoleError(f"robot {robot_id!r}: change to version {new.version} failed: {result.get('error')}")
+    result = replies[0].model_dump(exclude_none=True)
+    if not replies[0].ok:
+        raise ConsoleError(f"robot {robot_id!r}: change to version {new.version} failed: {replies[0].error}")
     wait = CONFIRM_TIMEOUT + max(0, result["step"] - robot.get("step", 0)) * current.dt
     deadline = time.monotonic() + wait
     while True:
@@ -101,12 +102,12 @@ def _in_force(agents: list[dict], version: int, step: int) -> bool:
 
 def status(session: zenoh.Session) -> list[dict]:
     """Every agent up that this session can reach, robots with their controllers."""
-    tokens = _tokens(session, "hil/*/alive/**")
+    tokens = _tokens(session, keys.alive("*", "**"))
     seen: set[str] = set()
     agents = []
-    for answer in answers(session, "hil/*/channel/robot"):
-        for agent in answer.get("agents", []):
-            if isinstance(agent, dict) and agent.get("zid") not in seen:
+    for answer in answers(session, keys.channel("*", "robot"), kind=AgentsAnswer):
+        for agent in map(lambda a: a.model_dump(), answer.agents):
+            if agent.get("zid") not in seen:
                 seen.add(agent.get("zid"))
                 agents.append(agent)
     answered = {(a.get("id"), a.get("role"), a.get("zid")) for a in agents}
@@ -124,10 +125,11 @@ def estop(session: zenoh.Session, robot_id: str, by: str, release: bool = False)
     """Ask the robot agent to stop the robot now and refuse runs (or, with ``release``, to serve
     runs again); its answer. ConsoleError if it does not answer."""
     _up(session, robot_id)
-    replies = answers(session, keys.estop(robot_id), {"by": by, "release": release}, ASK_TIMEOUT)
+    replies = answers(session, keys.estop(robot_id), EStopRequest(by=by[:100], release=release), ASK_TIMEOUT,
+                      kind=EStopAnswer)
     if not replies:
         raise ConsoleError(f"robot {robot_id!r} did not answer the e-stop within {ASK_TIMEOUT:g} s")
-    return replies[0]
+    return replies[0].model_dump(exclude_none=True)
 
 
 COLUMNS = (("id", "robot"), ("role", "agent"), ("state", "state"), ("clock", "clock"), ("run", "run"),

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+from typing import get_args
 
 from hil import scenarios
 from hil.cli import common
+from hil.consensus.fleet import Mode
 from hil.errors import ConfigError
 
 
@@ -32,8 +34,9 @@ def register(sub) -> None:
 
 def _options(p: argparse.ArgumentParser) -> None:
     """The options that choose and change a fleet scenario's runs (as hil sim's)."""
-    p.add_argument("--fleet", type=common.robot_id, default="fleet", help="the fleet's id, the prefix of its agents' keys")
-    p.add_argument("--mode", choices=("tt", "ca"), help="keep the runs of this mode and the tt baseline")
+    p.add_argument("--fleet", type=common.robot_id, default="fleet",
+                   help="the fleet's id, the prefix of its agents' keys")
+    p.add_argument("--mode", choices=get_args(Mode), help="keep the runs of this mode and the tt baseline")
     p.add_argument("--zeta", type=common.zetas, help="trigger parameter(s), comma-separated, each in (0, 1)")
     p.add_argument("--set", type=common.assignment, action="append", default=[], metavar="KEY=VALUE",
                    help="change a run key in every run (TOML value), e.g. --set netem='\"loss 10%%\"'")
@@ -41,20 +44,17 @@ def _options(p: argparse.ArgumentParser) -> None:
     common.timeout_option(p, "give up when an agent is silent this long")
 
 
-def fleet_scenario(args: argparse.Namespace, origin: str, data: dict):
+def fleet_scenario(args: argparse.Namespace):
     """A fleet scenario with the command line's changes: --set, --zeta, --seed, --mode."""
-    from hil.consensus import scenario as fleet_loader
-
     for option in ("delay_sc", "delay_ca", "netem_sc", "netem_ca"):
         if getattr(args, option, None) is not None:
-            raise ConfigError(f"--{option.replace('_', '-')} does not apply to {origin!r}, a fleet: its links are set"
-                              f" with --set netem=SPEC (every link) and its input delay with --set tau=S")
-    fleet = fleet_loader.load(origin, data, args.set, args.zeta, seed=args.seed)
-    if args.mode:
-        if args.mode == "sc" or not any(r.mode == args.mode for r in fleet.runs):
-            raise ConfigError(f"scenario {fleet.name!r} has no run of mode {args.mode!r}")
-        keep = [i for i, r in enumerate(fleet.runs) if r.mode in (args.mode, "tt")]
-        fleet.runs, fleet.thesis = [fleet.runs[i] for i in keep], [fleet.thesis[i] for i in keep]
+            raise ConfigError(f"--{option.replace('_', '-')} does not apply to {args.scenario!r}, a fleet: its links"
+                              f" are set with --set netem=SPEC (every link) and its input delay with --set tau=S")
+    seed = [("seed", args.seed)] if args.seed is not None else []
+    fleet = scenarios.load(args.scenario, list(args.set) + seed, mode=args.mode, zetas=args.zeta,
+                           kinds=[scenarios.FLEET])
+    if args.mode and (args.mode == "sc" or not any(r.mode == args.mode for r in fleet.runs)):
+        raise ConfigError(f"scenario {fleet.name!r} has no run of mode {args.mode!r}")
     return fleet
 
 
@@ -64,15 +64,16 @@ def cmd_fleet(args: argparse.Namespace) -> int:
     from hil.consensus import process, report
     from hil.transport import zenoh_session
 
-    origin, data = scenarios.read(args.scenario)
-    if data.get("kind") != scenarios.FLEET:
-        raise ConfigError(f"scenario {origin!r} is not a fleet (kind = \"consensus\")")
-    fleet = fleet_scenario(args, origin, data)
+    fleet = fleet_scenario(args)
     if args.fleet_command == "host":
         unknown = [a for a in args.agents if a not in process.agent_ids(fleet.runs[0])]
         if unknown:
             raise ConfigError(f"--agents: {', '.join(unknown)} not in the fleet of {fleet.name!r}")
-        return process.host(zenoh_session.config(args), args.fleet, fleet.runs, args.agents, args.timeout)
+        try:
+            process.host(zenoh_session.config(args), args.fleet, fleet.runs, args.agents, args.timeout)
+        except (process.FleetFailed, zenoh_session.SessionUnavailable) as exc:
+            return common.fail(args, exc, "fleet host")
+        return 0
     host_args = [args.scenario, *(x for a in args.set for x in ("--set", a.text))]
     for option in ("mode", "seed"):
         if getattr(args, option) is not None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from typing import Any
 
 from hil import scenarios
 from hil.cli import common
@@ -29,19 +30,10 @@ def register(sub) -> None:
 
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
-    from hil.consensus import scenario as fleet_loader
-    from hil.strict_feedback import benchmark
-
-    rows = []
+    rows: list[dict[str, Any]] = []
     for name in scenarios.available():
-        origin, data = scenarios.read(name)
-        if benchmark.is_benchmark(data):
-            sc = benchmark.load(origin, data)
-        elif data.get("kind") == scenarios.FLEET:
-            sc = fleet_loader.load(origin, data)
-        else:
-            sc = scenarios.load(name)
-        rows.append({"name": name, "title": sc.title, "source": sc.source, "runs": len(sc.runs)})
+        sc = scenarios.load(name)
+        rows.append({"name": name, "kind": sc.kind, "title": sc.title, "source": sc.source, "runs": len(sc.runs)})
     if args.json:
         common.print_json(rows)
     else:
@@ -52,44 +44,41 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
-    from hil.strict_feedback import benchmark
-
-    origin, data = scenarios.read(args.scenario)
-    if benchmark.is_benchmark(data):
-        return _sim_benchmark(args, origin, data)
-    if data.get("kind") == scenarios.FLEET:
-        return _sim_fleet(args, origin, data)
+    kind = scenarios.kind_of(args.scenario)
+    if kind == scenarios.BENCHMARK:
+        return _sim_benchmark(args)
+    if kind == scenarios.FLEET:
+        return _sim_fleet(args)
     from hil.mobile import sim
 
     scenario = common.robot_scenario(args, args.scenario)
     if args.plots:
         common.make_directory(args.plots)
-    results = [sim.run(spec.descriptor) for spec in scenario.runs]
+    results = [sim.run(desc) for desc in scenario.runs]
     return _emit(args, scenario, results, None, "hil.mobile.plots")
 
 
-def _sim_benchmark(args: argparse.Namespace, origin: str, data: dict) -> int:
+def _sim_benchmark(args: argparse.Namespace) -> int:
     """hil sim on a chapter-2 or -3 benchmark: its runs in-process, Table 2.1's layout."""
-    from hil.strict_feedback import benchmark
-    from hil.strict_feedback import report
+    from hil.strict_feedback import benchmark, report
 
     for option in NOT_FOR_BENCHMARKS:
         if getattr(args, option) is not None:
-            raise ConfigError(f"--{option.replace('_', '-')} does not apply to {origin!r}, a strict-feedback benchmark"
-                              f" (its delays are the runs' tau; use --set tau=S)")
+            raise ConfigError(f"--{option.replace('_', '-')} does not apply to {args.scenario!r}, a strict-feedback"
+                              f" benchmark (its delays are the runs' tau; use --set tau=S)")
     seed = [("seed", args.seed)] if args.seed is not None else []  # of the measurement noise (sensor_noise)
-    bench = benchmark.load(origin, data, list(args.set) + seed, args.zeta)
+    bench = scenarios.load(args.scenario, list(args.set) + seed, zetas=args.zeta)
     if args.plots:
         common.make_directory(args.plots)
     results = [benchmark.simulate_run(run) for run in bench.runs]
     return _emit(args, bench, results, report.table, "hil.strict_feedback.plots")
 
 
-def _sim_fleet(args: argparse.Namespace, origin: str, data: dict) -> int:
+def _sim_fleet(args: argparse.Namespace) -> int:
     """hil sim on a chapter-6 fleet: its runs in-process, Tables 6.1 / 6.2's layout."""
     from hil.consensus import fleet, report
 
-    scenario = fleet_scenario(args, origin, data)
+    scenario = fleet_scenario(args)
     if args.plots:
         common.make_directory(args.plots)
     results = [fleet.simulate(run) for run in scenario.runs]

@@ -19,18 +19,22 @@ from __future__ import annotations
 import hashlib
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple, Sequence
+from typing import Literal, NamedTuple
 
-from hil.control import metrics
 from hil.consensus.graph import LeaderFollowerGraph
 from hil.consensus.law import AgentState, ConsensusController, agent_state, virtual_reference
+from hil.control import metrics
 from hil.control.models import TorqueRobot, rk4
 from hil.control.patrolbot import Sensor
 from hil.control.references import Circle, RefSample
 from hil.control.regularisation import TriggerForm
 from hil.control.sampling import delay_steps
 from netem.channel import Channel
+
+Mode = Literal["ca", "tt"]
+Compensation = Literal["eta", "predictor", "none"]
 
 Vec = tuple[float, ...]
 LEADER = "leader"
@@ -73,7 +77,7 @@ class FleetRun:
 
     scenario: str
     label: str
-    mode: str
+    mode: Mode
     graph: LeaderFollowerGraph
     robot: TorqueRobot
     leader: Circle
@@ -84,7 +88,7 @@ class FleetRun:
     kappa1: float
     zeta: float
     tau: float
-    compensation: str
+    compensation: Compensation
     T: float
     dt: float
     netem: str = ""
@@ -97,7 +101,7 @@ class FleetRun:
 
     @property
     def steps(self) -> int:
-        return int(round(self.T / self.dt))
+        return round(self.T / self.dt)
 
     def sensor(self, i: int) -> Sensor:
         """Follower i's sensors, seeded from the run's seed and the follower."""

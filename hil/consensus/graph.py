@@ -8,10 +8,10 @@ the leader's (6.2); a-bar_i = sum_j a_ij is follower i's in-degree. Followers ar
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
-from hil.protocol.descriptor import ConfigError
+from hil.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -27,6 +27,7 @@ class LeaderFollowerGraph:
 
     A: tuple[tuple[int, ...], ...]
     B: tuple[int, ...]
+    _neighbours: tuple[tuple[int, ...], ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         # N_i of every follower, computed once (the law asks at every step)

@@ -27,12 +27,13 @@ q-ddot (``AgentState``).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Mapping, NamedTuple, Sequence
+from typing import NamedTuple
 
-from hil.control.compensator import AuxiliaryCompensator
 from hil.consensus.graph import LeaderFollowerGraph
 from hil.control.backstepping import AdaptiveBackstepping, Gains, LawOutput, wrap
+from hil.control.compensator import AuxiliaryCompensator
 from hil.control.models import TorqueRobot
 from hil.control.references import RefSample
 from hil.control.regularisation import TriggerForm
@@ -65,6 +66,7 @@ def virtual_reference(graph: LeaderFollowerGraph, i: int, heading: float, states
     b_i = 1, the leader's (follower i's own heading [rad] fixes the branch of the heading part)."""
     sources = [(states[j], displacements[j]) for j in graph.neighbours(i)]
     if graph.B[i]:
+        assert leader is not None, "a follower that listens to the leader has its state"
         sources.append((leader, (0.0, 0.0, 0.0)))
     w = len(sources)
     di = displacements[i]
@@ -116,7 +118,8 @@ class ConsensusController:
         self._trigger = LyapunovTrigger(self.zeta, tuple(w * w * c for c in self.c1), self.c2, self.form)
         self.compensator = AuxiliaryCompensator(self.kappa1) if self.compensate else None
 
-    def decide(self, x: Sequence[float], ref: RefSample, fresh: bool = True) -> tuple[LawOutput, LyapunovDecision, bool]:
+    def decide(self, x: Sequence[float], ref: RefSample,
+               fresh: bool = True) -> tuple[LawOutput, LyapunovDecision, bool]:
         """Evaluate the law at the follower's state x against r_i; whether to send (J > 0, or
         the first command, or every step when time-triggered). The sent command is ``u_et``;
         ``fresh``: x comes from a measurement the previous step did not have."""

@@ -7,9 +7,11 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import itertools
 
-from hil.consensus.fleet import FleetResult, place_error  # noqa: E402
+import matplotlib.pyplot as plt
+
+from hil.consensus.fleet import FleetResult, place_error
 
 
 def write(results: list[FleetResult], directory: str | Path, stem: str) -> list[Path]:
@@ -80,7 +82,7 @@ def _iet(r: FleetResult):
     fig, ax = plt.subplots(figsize=(8, 3.5))
     for f in r.followers:
         ev = f.trace.events
-        ax.plot([k * r.run.dt for k in ev[1:]], [(b - a) * r.run.dt for a, b in zip(ev, ev[1:])], ".", ms=3,
+        ax.plot([k * r.run.dt for k in ev[1:]], [(b - a) * r.run.dt for a, b in itertools.pairwise(ev)], ".", ms=3,
                 label=f"agent {f.index + 1}")
     ax.set(xlabel="t [s]", ylabel="inter-event time [s]", title="Inter-event times")
     ax.legend(fontsize=7)

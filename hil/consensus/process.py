@@ -18,22 +18,24 @@ counted and logged once) instead of mixing them.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import logging
 import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
-import msgpack
 import zenoh
 
-from hil.protocol import keys, messages
 from hil.consensus.fleet import LEADER, FleetRun, Follower, figures, follower_id, leader_path, leader_state
 from hil.consensus.law import AgentState
+from hil.protocol import keys, messages
+from hil.protocol.control import FollowerSummary, HistoryQuery, pack, unpack
 from hil.protocol.messages import AgentStateMsg
-from hil.transport.zenoh_session import SessionUnavailable, close_session, open_session
+from hil.transport.zenoh_session import close_session, open_session
 
 log = logging.getLogger("hil.fleet")
 ASK_AFTER = 0.5  # s without an expected state before asking its sender's history
@@ -62,7 +64,8 @@ class Roll:
     def __init__(self, session: zenoh.Session, fleet: str):
         self._seen: set[str] = set()
         self._cond = threading.Condition()
-        self._sub = session.liveliness().declare_subscriber(f"hil/{fleet}-$*/alive/*", self._on_token, history=True)
+        self._sub = session.liveliness().declare_subscriber(keys.alive(keys.fleet_agents(fleet), "*"), self._on_token,
+                                                           history=True)
 
     def _on_token(self, sample: zenoh.Sample) -> None:
         if sample.kind == zenoh.SampleKind.PUT:
@@ -113,11 +116,11 @@ class Host:
         self._sent: dict[str, list[AgentState]] = {a: [] for a in self.agents}
         self._inbox: dict[str, dict[int, AgentState]] = {}
         self._cond = threading.Condition()
-        self._declared = []
+        self._declared: list[zenoh.Subscriber[None] | zenoh.Publisher | zenoh.Queryable[None]] = []
         for sender in sorted({s for f in self.followers.values() for s in f.links}):
             self._inbox[sender] = {}
-            self._declared.append(self.session.declare_subscriber(
-                keys.state(self._robot(sender)), lambda sample, s=sender: self._on_state(s, sample.payload.to_bytes())))
+            self._declared.append(self.session.declare_subscriber(keys.state(self._robot(sender)),
+                                                                  self._states_of(sender)))
         # BLOCK: a state must never be lost at the Zenoh level (the leader puts a whole run at once;
         # with DROP a flood loses messages, docs/zenoh notes); only netem loses states
         self._publishers = {a: self.session.declare_publisher(keys.state(self._robot(a)),
@@ -125,8 +128,8 @@ class Host:
                             for a in self.agents}
         self._declared += list(self._publishers.values())
         for a in self.agents:
-            self._declared.append(self.session.declare_queryable(
-                f"hil/{self._robot(a)}/history", lambda query, a=a: self._answer(a, query)))
+            self._declared.append(self.session.declare_queryable(keys.history(self._robot(a)),
+                                                                 functools.partial(self._answer, a)))
         # the run's tokens stay up until the host leaves: a fast agent that has passed the barrier
         # must still be seen there by the slower ones (``tokens``, undeclared with the session)
         self.tokens = [self.session.liveliness().declare_token(self._alive(a)) for a in self.agents]
@@ -136,6 +139,10 @@ class Host:
 
     def _alive(self, agent: str) -> str:
         return keys.alive(self._robot(agent), f"run{self.number}")
+
+    def _states_of(self, sender: str) -> Callable[[zenoh.Sample], None]:
+        """The callback of the subscriber to ``sender``'s states."""
+        return lambda sample: self._on_state(sender, sample.payload.to_bytes())
 
     def _on_state(self, sender: str, data: bytes) -> None:
         msg, reason = messages.decode(data, AgentStateMsg, self._tag)
@@ -150,13 +157,10 @@ class Host:
             self._cond.notify_all()
 
     def _answer(self, agent: str, query: zenoh.Query) -> None:
-        try:
-            k = msgpack.unpackb(query.payload.to_bytes())["k"] if query.payload else -1
-            state = self._sent[agent][k] if 0 <= k < len(self._sent[agent]) else None
-        except Exception:  # a malformed query gets no answer
-            return
-        if state is not None:
-            query.reply(query.key_expr, messages.encode(AgentStateMsg(k, *state), self._tag))
+        request, _ = unpack(query.payload.to_bytes() if query.payload else None, HistoryQuery)
+        if request is not None and request.k < len(self._sent[agent]):  # a malformed query gets no answer
+            state = self._sent[agent][request.k]
+            query.reply(query.key_expr, messages.encode(AgentStateMsg(request.k, *state), self._tag))
 
     def _publish(self, agent: str, k: int, state: AgentState) -> None:
         self._sent[agent].append(state)
@@ -173,7 +177,7 @@ class Host:
             if time.monotonic() > deadline:
                 raise FleetFailed(f"fleet {self.fleet!r} run {self.number}: no state {k} from {sender} "
                                   f"in {self.timeout:g} s")
-            for reply in self.session.get(f"hil/{self._robot(sender)}/history", payload=msgpack.packb({"k": k}),
+            for reply in self.session.get(keys.history(self._robot(sender)), payload=pack(HistoryQuery(k=k)),
                                           timeout=ASK_AFTER):
                 if reply.ok is not None:
                     self._on_state(sender, reply.ok.payload.to_bytes())
@@ -195,9 +199,10 @@ class Host:
         out = {}
         for n, (a, f) in enumerate(self.followers.items()):
             agent, links = f.figures(path)
-            out[a] = {"fleet": self.fleet, "run": self.number, "agent": agent, "links": links,
-                      "dropped": dict(self.dropped) if n == 0 else {}}  # the host's drops, once
-            self.session.put(keys.summary(self._robot(a)), msgpack.packb(out[a]))
+            summary = FollowerSummary(fleet=self.fleet, run=self.number, agent=agent, links=links,
+                                      dropped=dict(self.dropped) if n == 0 else {})  # the host's drops, once
+            out[a] = summary.model_dump()
+            self.session.put(keys.summary(self._robot(a)), pack(summary))
         # every agent's history stays answerable until every host is through the run
         end = [self.session.liveliness().declare_token(keys.alive(self._robot(a), f"end{self.number}"))
                for a in self.agents]
@@ -211,13 +216,10 @@ class Host:
             d.undeclare()
 
 
-def host(conf: zenoh.Config, fleet: str, runs: list[FleetRun], agents: list[str], timeout: float) -> int:
-    """``hil fleet host``: run ``agents`` through every run; the exit code."""
-    try:
-        session = open_session(conf, timeout)
-    except SessionUnavailable as exc:
-        print(f"hil fleet host: {exc}", file=sys.stderr)
-        return 1
+def host(conf: zenoh.Config, fleet: str, runs: list[FleetRun], agents: list[str], timeout: float) -> None:
+    """``hil fleet host``: run ``agents`` through every run. Raises FleetFailed, or
+    SessionUnavailable if the session cannot be opened."""
+    session = open_session(conf, timeout)
     roll = Roll(session, fleet)
     try:
         for number, run in enumerate(runs):
@@ -226,10 +228,6 @@ def host(conf: zenoh.Config, fleet: str, runs: list[FleetRun], agents: list[str]
                 h.run_all()
             finally:
                 h.close()
-        return 0
-    except FleetFailed as exc:
-        print(f"hil fleet host: {exc}", file=sys.stderr)
-        return 1
     finally:
         roll.undeclare()
         close_session(session)
@@ -255,18 +253,14 @@ def launch(conf: zenoh.Config, endpoint: str, fleet: str, runs: list[FleetRun], 
     cond = threading.Condition()
 
     def on_summary(sample: zenoh.Sample) -> None:
-        try:
-            s = msgpack.unpackb(sample.payload.to_bytes(), raw=False)
-            item = (s["run"], s["agent"]["id"])
-            if s["fleet"] != fleet:  # a fleet whose id starts with this one's
-                return
-        except Exception:
-            return
+        summary, _ = unpack(sample.payload.to_bytes(), FollowerSummary)
+        if summary is None or summary.fleet != fleet or not isinstance(summary.agent.get("id"), str):
+            return  # malformed, or a fleet whose id starts with this one's
         with cond:
-            got[item] = s
+            got[(summary.run, summary.agent["id"])] = summary.model_dump()
             cond.notify_all()
 
-    sub = session.declare_subscriber(keys.summary(f"{fleet}-$*"), on_summary)
+    sub = session.declare_subscriber(keys.summary(keys.fleet_agents(fleet)), on_summary)
     procs = []
     try:
         for group in split(agent_ids(runs[0]), processes):

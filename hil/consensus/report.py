@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
-from hil.consensus.scenario import FleetScenario
+from typing import TYPE_CHECKING
+
 from hil.tables import cell, grid
+
+if TYPE_CHECKING:
+    from hil.scenarios import Scenario
 
 # (our key, the thesis's column label)
 COLUMNS = [("events", "Number of Events"), ("bandwidth_usage_pct", "Bandwidth Usage (%)"),
@@ -12,7 +16,7 @@ OURS = [("final_error", "final error [m]"), ("max_err_second_half", "max error, 
         ("j_positive_steps", "J > 0 whatever e"), ("clamped_commands", "clamped")]
 
 
-def table(fleet: FleetScenario, figures: list[dict]) -> str:
+def table(fleet: Scenario, figures: list[dict]) -> str:
     """One block per run: a row per follower (the thesis's under it where it has one), then the
     links' transmissions and drops."""
     parts = [f"{fleet.name}: {fleet.title}", f"({fleet.source})" if fleet.source else ""]

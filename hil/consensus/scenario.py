@@ -1,209 +1,186 @@
-"""Fleet scenarios (``kind = "consensus"``): a leader, N followers and their graph (schema: docs/scenarios.md).
-
-A fleet scenario has the robot scenarios' header, ``[defaults]`` and ``[[runs]]``; every run
-becomes a validated ``FleetRun``. A run may carry ``thesis = { agents = [...] }``, the thesis's
-figures per follower for the table.
-"""
+"""A run of a fleet scenario (``kind = "consensus"``, docs/scenarios.md): a leader, N followers and
+their graph; the validated model the one scenario loader (hil.scenarios) builds from each
+``[[runs]]`` table, and the ``FleetRun`` it describes."""
 
 from __future__ import annotations
 
-import copy
 import math
-from dataclasses import dataclass
-from typing import Any, Iterable
+from typing import Any
 
-from hil.consensus.fleet import FleetRun
+from pydantic import Field, field_validator, model_validator
+
+from hil.consensus.fleet import Compensation, FleetRun, Mode
 from hil.consensus.graph import LeaderFollowerGraph
-from hil.protocol.descriptor import ConfigError, _choice, _number, _suggest, trigger_form, validate_sensing
-from hil.scenarios import parts
 from hil.control.models import TorqueRobot
 from hil.control.references import Circle
-from hil.control.regularisation import KEYS as TRIGGER_KEYS
-from netem.spec import parse
+from hil.control.sampling import delay_steps
+from hil.protocol.descriptor import SensingKeys, TriggerKeys
+from hil.protocol.validation import Integer, Model, Number, Text, Vector2, Vector3, validate
+from netem import SpecError, parse
 
-KIND = "consensus"
-HEADER_KEYS = {"name", "title", "source", "table", "kind", "defaults", "runs"}
-SENSING = {"sensing": "ideal", "sensor_noise": [0.0] * 5, "sip_period": 0.1, "odometry_drift": [0.0, 0.0]}
-RUN_KEYS = {"label", "mode", "T", "dt", "zeta", "tau", "compensation", "seed", "netem", "plant", "gains", "leader",
-            "graph", "followers", "formation", "thesis", *SENSING, *TRIGGER_KEYS}
-NESTED = ("plant", "gains", "leader", "graph", "formation")
-PLANT_KEYS = {"m", "r", "b", "d", "I", "u_max"}
-GAINS = {"c1": (0.5, 0.5, 1.0), "c2": (2.0, 2.0), "kappa1": 2.0}
-AGENT_FIGURES = {"events", "bandwidth_usage_pct", "iet_mean", "iet_max"}
+AGENT_FIGURES = frozenset({"events", "bandwidth_usage_pct", "iet_mean", "iet_max"})
 
 
-@dataclass
-class FleetScenario:
-    """A loaded fleet scenario: header, runs and the thesis's figures of each."""
+class Pose(Model):
+    """A pose in a scenario file: x [m], y [m], heading [deg]."""
 
-    name: str
-    title: str
-    source: str
-    table: str
-    runs: list[FleetRun]
-    thesis: list[dict]
+    x: Number = 0.0
+    y: Number = 0.0
+    heading_deg: Number = 0.0
 
-
-def load(origin: str, data: dict, overrides: Iterable[tuple[str, Any]] = (), zetas: list[float] | None = None,
-         netem: str | None = None, seed: int | None = None) -> FleetScenario:
-    """Validate parsed scenario data; ``overrides`` (dotted key, value) apply to every run,
-    ``zetas`` replaces zeta in every event-triggered run with each value, ``netem`` sets every
-    link's impairments and ``seed`` their seed. Changed runs lose the thesis's figures."""
-    defaults, raw, name = parts(origin, data, HEADER_KEYS)
-    overrides = list(overrides) + [(k, v) for k, v in (("netem", netem), ("seed", seed)) if v is not None]
-    runs, thesis = [], []
-    for i, run in enumerate(raw):
-        if not isinstance(run, dict):
-            raise ConfigError(f"{origin}: runs[{i}] must be a table")
-        merged = _merge(defaults, run, f"{origin}: runs[{i}]")
-        figures = merged.pop("thesis", {})
-        for key, value in overrides:
-            head, _, rest = key.partition(".")
-            if rest and head in NESTED:
-                merged.setdefault(head, {})[rest] = value
-            elif rest:
-                raise ConfigError(f"--set {key}: {head!r} has no sub-keys (those that do: {', '.join(NESTED)})")
-            else:
-                merged[key] = value
-        changed = any(key != "seed" for key, _ in overrides)
-        for zeta in zetas if zetas is not None and merged.get("mode", "ca") == "ca" else [None]:
-            one = dict(merged, zeta=zeta) if zeta is not None else merged
-            where = f"{origin}: run {i + 1} ({merged.get('label', merged.get('mode'))})"
-            runs.append(_run(name, one, where))
-            thesis.append({} if changed or zeta is not None else _thesis(figures, runs[-1].graph.size, where))
-    sizes = sorted({r.graph.size for r in runs})
-    if len(sizes) > 1:
-        raise ConfigError(f"{origin}: every run of a fleet has the same followers, but the runs' graphs have "
-                          f"{' and '.join(map(str, sizes))}")
-    return FleetScenario(name, str(data.get("title", name)), str(data.get("source", "")), str(data.get("table", "")),
-                         runs, thesis)
+    def radians(self) -> tuple[float, float, float]:
+        return self.x, self.y, math.radians(self.heading_deg)
 
 
-def _merge(defaults: dict, run: dict, where: str) -> dict:
-    merged = copy.deepcopy(defaults)
-    for key, value in run.items():
-        if key in NESTED and isinstance(value, dict) and isinstance(merged.get(key), dict):
-            merged[key] = {**merged[key], **copy.deepcopy(value)}
-        else:
-            merged[key] = copy.deepcopy(value)
-    return merged
+class Plant(Model):
+    """The followers' torque robot (identical agents), section 4.5's by default."""
+
+    m: Number = Field(10.0, gt=0)
+    r: Number = Field(0.1, gt=0)
+    b: Number = Field(0.5, gt=0)
+    d: Number = Field(0.5, gt=0)
+    I: Number = Field(2.5, gt=0)
+    u_max: Number = Field(100.0, gt=0)
 
 
-def _thesis(figures: Any, n: int, where: str) -> dict:
+class Gains(Model):
+    """C_i1, C_i2 and kappa_i of (6.4)-(6.22)."""
+
+    c1: Vector3 = (0.5, 0.5, 1.0)
+    c2: Vector2 = (2.0, 2.0)
+    kappa1: Number = Field(2.0, gt=0.5)  # kappa_i > 1/2 (6.4)
+
+    @field_validator("c1", "c2")
+    @classmethod
+    def _positive(cls, value, info):
+        for i, x in enumerate(value):
+            if x <= 0:
+                raise ValueError(f"gains.{info.field_name}[{i}]={x!r} must be > 0")
+        return value
+
+
+class Leader(Model):
+    """The leader's circle through its start pose."""
+
+    radius: Number = Field(1.0, gt=0)
+    omega: Number = 0.5
+    start: Pose = Pose()
+
+    @field_validator("omega")
+    @classmethod
+    def _moving(cls, value):
+        if value == 0:
+            raise ValueError("leader.omega must not be 0 (the leader's heading would be undefined)")
+        return value
+
+
+class Graph(Model):
+    """A (adjacency, one row per follower) and B (leader links)."""
+
+    A: list
+    B: list
+
+
+class Formation(Model):
+    radius: Number = Field(0.0, ge=0)
+
+
+class FleetKeys(TriggerKeys, SensingKeys):
+    """The keys of one fleet run (each field's description is the docs/scenarios.md table)."""
+
+    label: Text = Field("", description="the run's name (default: its mode)", json_schema_extra={"values": "string"})
+    mode: Mode = Field("ca", description="each follower's trigger (6.22), or a command every dt")
+    T: Number = Field(30.0, gt=0, description="run length [s]", json_schema_extra={"values": "> 0, T ≥ dt"})
+    dt: Number = Field(0.02, gt=0, description="sampling period [s]", json_schema_extra={"values": "> 0"})
+    zeta: Number = Field(0.6, gt=0, lt=1, description="the trigger parameter (`--zeta` sweeps it)",
+                         json_schema_extra={"values": "(0, 1)"})
+    tau: Number = Field(0.0, ge=0, description="every follower's input delay [s]",
+                        json_schema_extra={"values": "≥ 0, a whole number of dt"})
+    compensation: Compensation = Field(
+        "eta", description="(6.4)-(6.5), the predictor variant, or none (docs/consensus.md)")
+    graph: Graph = Field(description="adjacency (6.1), one row per follower, and leader links (6.2); refused if not "
+                         "N × N and N, 0/1, with a self-loop, or with a follower the leader cannot reach",
+                         json_schema_extra={"values": "`{ A = [[...], ...], B = [...] }`", "shown": "(required)"})
+    followers: list[Pose] = Field(description="initial poses [m, m, deg], at rest",
+                                  json_schema_extra={"values": "N `{ x, y, heading_deg }`", "shown": "(required)"})
+    formation: Formation = Field(Formation(), description="displacements (6.29) corrected, R [m]; 0 is consensus (6.7)",
+                                 json_schema_extra={"values": "`{ radius = R }`", "shown": "`{ radius = 0 }`"})
+    leader: Leader = Field(Leader(), description="the leader's circle through its start [m, rad/s]",
+                           json_schema_extra={"values": "`{ radius, omega, start = { x, y, heading_deg } }`",
+                                              "shown": "1, 0.5, origin"})
+    plant: Plant = Field(Plant(), description="the followers' torque robot (identical agents)",
+                         json_schema_extra={"values": "`m`, `r`, `b`, `d`, `I`, `u_max`",
+                                            "shown": "section 4.5's robot"})
+    gains: Gains = Field(Gains(), description="C_i1, C_i2, κ_i", json_schema_extra={
+        "values": "`c1` (3), `c2` (2), `kappa1` (> 1/2)", "shown": "section 6.5's"})
+    netem: Text = Field("", description='every link\'s impairments, e.g. `"loss 10%"` (docs/netem.md)',
+                        json_schema_extra={"values": "netem words"})
+    seed: Integer = Field(0, description="seed of the links' random streams and of every follower's sensor noise",
+                          json_schema_extra={"values": "integer"})
+
+    @field_validator("netem")
+    @classmethod
+    def _netem(cls, value):
+        try:
+            parse(value)
+        except SpecError as exc:
+            raise ValueError(str(exc)) from None
+        return value
+
+    @model_validator(mode="after")
+    def _consistent(self) -> FleetKeys:
+        if self.dt > self.T:
+            raise ValueError(f"T={self.T!r} is shorter than one sample, dt={self.dt!r}")
+        try:
+            delay_steps(self.tau, self.dt)
+        except ValueError:
+            raise ValueError(f"tau={self.tau!r} must be a whole number of samples dt={self.dt!r}") from None
+        graph = self.fleet_graph()
+        if len(self.followers) != graph.size:
+            raise ValueError(f"followers must list the {graph.size} followers' initial poses of the graph, "
+                             f"got {len(self.followers)}")
+        self.check_dynamic(self.dt)
+        return self
+
+    def fleet_graph(self) -> LeaderFollowerGraph:
+        return LeaderFollowerGraph.from_config(self.graph.A, self.graph.B)
+
+    def run(self, scenario: str) -> FleetRun:
+        """The fleet run these keys describe."""
+        graph = self.fleet_graph()
+        leader = Circle.through(self.leader.start.radians(), float(self.leader.radius), float(self.leader.omega))
+        return FleetRun(scenario, self.label or self.mode, self.mode, graph, TorqueRobot(**self.plant.model_dump()),
+                        leader, tuple(p.radians() for p in self.followers),
+                        formation(graph.size, self.formation.radius), tuple(self.gains.c1), tuple(self.gains.c2),
+                        self.gains.kappa1, self.zeta, self.tau, self.compensation, self.T, self.dt, self.netem,
+                        self.seed, self.sensing, tuple(self.sensor_noise), self.sip_period, tuple(self.odometry_drift),
+                        self.trigger_at(self.dt))
+
+
+def build(scenario: str, run: dict, where: str) -> FleetRun:
+    """The FleetRun of a merged run table; ConfigError prefixed with ``where``."""
+    return validate(FleetKeys, run, prefix=f"{where}: ").run(scenario)
+
+
+def thesis(figures: Any, run: FleetRun, where: str) -> dict:
+    """A fleet run's ``thesis = { agents = [...] }``, checked against the run's followers."""
+    from hil.errors import ConfigError
+    from hil.protocol.validation import suggest
+
     if not isinstance(figures, dict) or set(figures) - {"agents"}:
         raise ConfigError(f"{where}: thesis must be a table {{ agents = [...] }}, got {figures!r}")
     if not figures:
         return {}
-    agents = figures.get("agents", [])
+    agents, n = figures.get("agents", []), run.graph.size
     if not isinstance(agents, list) or len(agents) != n or not all(isinstance(a, dict) for a in agents):
         raise ConfigError(f"{where}: thesis.agents must list {n} tables, one per follower")
     for a in agents:
         for key, value in a.items():
             if key not in AGENT_FIGURES:
-                raise ConfigError(f"{where}: thesis.agents: unknown figure {key!r}{_suggest(key, AGENT_FIGURES)}")
-            _number(f"{where}: thesis.agents.{key}", value, finite_only=True)
+                raise ConfigError(f"{where}: thesis.agents: unknown figure {key!r}{suggest(key, AGENT_FIGURES)}")
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ConfigError(f"{where}: thesis.agents.{key} must be a finite number, got {value!r}")
     return {"agents": agents}
-
-
-def _table(where: str, key: str, value: Any, known: set) -> dict:
-    if not isinstance(value, dict):
-        raise ConfigError(f"{where}: {key} must be a table, got {value!r}")
-    for k in value:
-        if k not in known:
-            raise ConfigError(f"{where}: unknown {key} key {k!r}{_suggest(k, known)}")
-    return value
-
-
-def _pose(where: str, value: Any) -> tuple[float, float, float]:
-    p = _table(where, "pose", value, {"x", "y", "heading_deg"})
-    for k in ("x", "y", "heading_deg"):
-        _number(f"{where}.{k}", p.get(k, 0.0), finite_only=True)
-    return float(p.get("x", 0.0)), float(p.get("y", 0.0)), math.radians(p.get("heading_deg", 0.0))
-
-
-def _run(name: str, run: dict, where: str) -> FleetRun:
-    for key in run:
-        if key not in RUN_KEYS:
-            raise ConfigError(f"{where}: unknown run key {key!r}{_suggest(key, RUN_KEYS)}")
-    try:
-        mode = run.get("mode", "ca")
-        _choice("mode", mode, ("ca", "tt"))
-        T, dt = run.get("T", 30.0), run.get("dt", 0.02)
-        _number("T", T, 0.0)
-        _number("dt", dt, 0.0)
-        if T < dt:
-            raise ConfigError(f"T={T!r} is shorter than one sample, dt={dt!r}")
-        zeta = run.get("zeta", 0.6)
-        _number("zeta", zeta, 0.0, 1.0)
-        tau = run.get("tau", 0.0)
-        _number("tau", tau, 0.0, closed=True)
-        if abs(round(tau / dt) * dt - tau) > 1e-9:
-            raise ConfigError(f"tau={tau!r} must be a whole number of samples dt={dt!r}")
-        compensation = run.get("compensation", "eta")
-        _choice("compensation", compensation, ("eta", "predictor", "none"))
-        seed = run.get("seed", 0)
-        if not isinstance(seed, int) or isinstance(seed, bool):
-            raise ConfigError(f"seed must be an integer, got {seed!r}")
-        netem = run.get("netem", "")
-        if not isinstance(netem, str):
-            raise ConfigError(f"netem must be netem words, got {netem!r}")
-        parse(netem)
-        graph = _graph(run.get("graph"))
-        robot = _robot(run.get("plant", {}))
-        c1, c2, kappa1 = _gains(run.get("gains", {}))
-        followers = run.get("followers")
-        if not isinstance(followers, list) or len(followers) != graph.size:
-            raise ConfigError(f"followers must list the {graph.size} followers' initial poses of the graph, "
-                              f"got {len(followers) if isinstance(followers, list) else followers!r}")
-        poses = tuple(_pose(f"followers[{i + 1}]", p) for i, p in enumerate(followers))
-        leader = _leader(run.get("leader", {}))
-        radius = _table(where, "formation", run.get("formation", {}), {"radius"}).get("radius", 0.0)
-        _number("formation.radius", radius, 0.0, closed=True)
-        sensing = {k: run.get(k, v) for k, v in SENSING.items()}
-        validate_sensing(*sensing.values())
-        trigger = trigger_form(run, dt)
-    except ValueError as exc:  # ConfigError, and netem's spec errors
-        raise ConfigError(f"{where}: {exc}") from None
-    return FleetRun(name, str(run.get("label", mode)), mode, graph, robot, leader, poses,
-                    formation(graph.size, radius), c1, c2, kappa1, zeta, tau, compensation, T, dt, netem, seed,
-                    sensing["sensing"], tuple(map(float, sensing["sensor_noise"])), float(sensing["sip_period"]),
-                    tuple(map(float, sensing["odometry_drift"])), trigger)
-
-
-def _graph(value: Any) -> LeaderFollowerGraph:
-    g = _table("graph", "graph", value if value is not None else {}, {"A", "B"})
-    if "A" not in g or "B" not in g:
-        raise ConfigError("graph needs A (the adjacency, one row per follower) and B (the leader links)")
-    return LeaderFollowerGraph.from_config(g["A"], g["B"])
-
-
-def _robot(value: Any) -> TorqueRobot:
-    p = _table("plant", "plant", value, PLANT_KEYS)
-    for k, v in p.items():
-        _number(f"plant.{k}", v, 0.0)
-    return TorqueRobot(**p)
-
-
-def _gains(value: Any) -> tuple[tuple, tuple, float]:
-    g = {**GAINS, **_table("gains", "gains", value, set(GAINS))}
-    for k in ("c1", "c2"):
-        v = g[k]
-        if not isinstance(v, (list, tuple)) or len(v) != len(GAINS[k]):
-            raise ConfigError(f"gains.{k} must be a list of {len(GAINS[k])} numbers, got {v!r}")
-        for j, x in enumerate(v):
-            _number(f"gains.{k}", x, 0.0, index=j)
-    _number("gains.kappa1", g["kappa1"], 0.5)  # kappa_i > 1/2 (6.4)
-    return tuple(map(float, g["c1"])), tuple(map(float, g["c2"])), float(g["kappa1"])
-
-
-def _leader(value: Any) -> Circle:
-    lead = _table("leader", "leader", value, {"radius", "omega", "start"})
-    radius, omega = lead.get("radius", 1.0), lead.get("omega", 0.5)
-    _number("leader.radius", radius, 0.0)
-    _number("leader.omega", omega, finite_only=True)
-    if omega == 0:
-        raise ConfigError("leader.omega must not be 0 (the leader's heading would be undefined)")
-    return Circle.through(_pose("leader.start", lead.get("start", {})), float(radius), float(omega))
 
 
 def formation(n: int, radius: float) -> tuple[tuple[float, float, float], ...]:

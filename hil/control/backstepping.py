@@ -22,8 +22,9 @@ chosen) are listed in docs/errata.md.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple, Sequence
+from typing import NamedTuple
 
 from hil.control.models import RobotModel
 from hil.control.references import RefSample

@@ -11,8 +11,8 @@ not yet reached the plant. The control law uses Z1 = q - q_r + eta1 and Z2 = nu 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 Vec = tuple[float, ...]
 

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import itertools
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 from netem.channel import percentiles  # noqa: F401  (the quantiles every figure uses: netem's delays too)
 
@@ -44,7 +45,7 @@ def l2_norm(u: Sequence[Sequence[float]]) -> float:
 
 def inter_event_times(steps: Sequence[int], dt: float) -> list[float]:
     """Times [s] between consecutive events given as step indices, multiples of dt [s]."""
-    return [(b - a) * dt for a, b in zip(steps, steps[1:])]
+    return [(b - a) * dt for a, b in itertools.pairwise(steps)]
 
 
 def iet_stats(steps: Sequence[int], dt: float) -> tuple[float | None, float | None, float | None]:
@@ -57,7 +58,7 @@ def iet_stats(steps: Sequence[int], dt: float) -> tuple[float | None, float | No
 
 def consecutive(steps: Sequence[int]) -> int:
     """Events one sample after the previous event (steps given as indices)."""
-    return sum(1 for a, b in zip(steps, steps[1:]) if b - a == 1)
+    return sum(1 for a, b in itertools.pairwise(steps) if b - a == 1)
 
 
 def event_steps(mode: str, sensor_sent: Sequence[int], actuator_sent: Sequence[int]) -> Sequence[int]:

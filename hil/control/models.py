@@ -16,8 +16,8 @@ State vector ``x = (x [m], y [m], theta [rad], v [m/s], w [rad/s])``.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 Vec = tuple[float, ...]
 Rhs = Callable[[float, Vec, Sequence[float]], Vec]

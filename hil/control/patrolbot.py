@@ -25,8 +25,8 @@ from __future__ import annotations
 
 import math
 import random
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
 
 Vec = tuple[float, ...]
 
@@ -131,6 +131,7 @@ class Sensor:
         if self.sensing == "arcos":
             if self._sip is None:
                 self.capture(x)
+            assert self._sip is not None, "capture takes a SIP"
             self.fresh, self._read = self._captured != self._read, self._captured
             return self._sip
         if any(self.noise):

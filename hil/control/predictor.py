@@ -18,12 +18,12 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
-from hil.control.sampling import at_or_before
 from hil.control.backstepping import wrap
 from hil.control.models import RobotModel, rk4
+from hil.control.sampling import at_or_before
 
 Vec = tuple[float, ...]
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 Vec = tuple[float, ...]
 
@@ -68,7 +68,7 @@ class Circle(Reference):
     phase: float = 0.0
 
     @staticmethod
-    def through(pose: Vec, radius: float, omega: float) -> "Circle":
+    def through(pose: Vec, radius: float, omega: float) -> Circle:
         """The circle that starts at ``pose`` (x, y, heading [rad]) moving along the heading."""
         x, y, th = pose
         side = 1.0 if omega >= 0 else -1.0
@@ -183,7 +183,7 @@ def make_reference(spec: dict, start_pose: Vec) -> Reference:
     ``{"kind": "circle", "through_start": true, ...}`` builds the circle through the robot's
     start pose (docs/errata.md, "reference phase and centre").
     """
-    params = {k: tuple(v) if isinstance(v, list) else v for k, v in spec.items() if k != "kind"}
+    params: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in spec.items() if k != "kind"}
     if spec["kind"] == "circle" and params.pop("through_start", False):
         return Circle.through(start_pose, params.get("radius", 1.0), params.get("omega", 0.5))
     return KINDS[spec["kind"]](**params)

@@ -24,12 +24,13 @@ from __future__ import annotations
 import math
 from bisect import bisect_left, insort
 from collections import deque
+from collections.abc import Collection, Iterable
 from dataclasses import dataclass
 from statistics import NormalDist
-from typing import Sequence
+from typing import Literal, get_args
 
-FORMS = ("thesis", "space", "dynamic")
-KEYS = {"trigger_form": "thesis", "trigger_margin": "auto", "dynamic_theta": 2.0, "dynamic_rate": 2.0}  # run keys
+Form = Literal["thesis", "space", "dynamic"]
+FORMS: tuple[str, ...] = get_args(Form)
 SIGMA_MODIFICATION = 0.01  # sigma of the adaptive laws' leakage under the robust forms (docs/robust-triggering.md)
 
 WINDOW = 100  # second differences in the noise estimate (2 s at dt = 0.02 s)
@@ -69,12 +70,12 @@ class NoiseBand:
         self._k = 0  # samples seen
         self._recent: deque = deque()  # (sample number, value) of the fresh samples of the last MEAN_OF
         self._last: deque = deque(maxlen=2)  # the two fresh samples before this one
-        self._fifo = [deque() for _ in range(dim)]  # d^2 in arrival order
+        self._fifo: list[deque[float]] = [deque() for _ in range(dim)]  # d^2 in arrival order
         self._sorted: list[list[float]] = [[] for _ in range(dim)]  # the same, sorted
         self._held: tuple | None = None  # (mean, its number of samples) at the last event
         self._z = NormalDist().inv_cdf(1.0 - FALSE_ALARM / (2.0 * dim))
 
-    def observe(self, s: Sequence[float], fresh: bool = True) -> None:
+    def observe(self, s: Iterable[float], fresh: bool = True) -> None:
         """Take the signal's sample of this step; ``fresh``: it carries a new measurement."""
         self._k += 1
         if fresh:
@@ -125,7 +126,7 @@ class NoiseBand:
         self._held = (self.mean(), len(self._recent))
 
 
-def norm(v: Sequence[float]) -> float:
+def norm(v: Iterable[float]) -> float:
     return math.sqrt(sum(x * x for x in v))
 
 
@@ -159,7 +160,7 @@ class TriggerRule:
         self._last: tuple[float, float] | None = None  # (J, J reset) of the previous sample
         self._event = False  # the previous sample was an event
 
-    def take(self, s: Sequence[float], fresh: bool = True) -> tuple[float, ...]:
+    def take(self, s: Iterable[float], fresh: bool = True) -> tuple[float, ...]:
         """Take this sample's value of the signal (every sample, before ``fires``); ``fresh``: it
         comes from a measurement the previous sample did not have (a held SIP does not). The value to
         decide on: with an automatic margin the band's mean of the recent fresh samples, else s."""
@@ -168,7 +169,7 @@ class TriggerRule:
         self.band.observe(s, fresh)
         return self.band.mean()
 
-    def fires(self, j: float, j_reset: float, e: Sequence[float]) -> bool:
+    def fires(self, j: float, j_reset: float, e: Collection[float]) -> bool:
         """Decide on J = ``j`` (the thesis's condition is j > 0) with the error e; ``j_reset`` is J
         with the error reset (as after an event)."""
         if self.form == "dynamic" and self._last is not None:
@@ -183,9 +184,10 @@ class TriggerRule:
             self.held_back = max(self.held_back, norm(e))
         return fire
 
-    def _outside(self, e: Sequence[float]) -> bool:
+    def _outside(self, e: Collection[float]) -> bool:
         if self.band is not None:
             return self.band.outside()
+        assert not isinstance(self.margin, str), "an automatic margin has a band"
         return self.margin == 0 or norm(e) > self.margin
 
     def sent(self) -> None:
@@ -205,12 +207,6 @@ class TriggerForm:
     dt: float = 0.02
     theta: float = 2.0
     rate: float = 2.0
-
-    @classmethod
-    def of(cls, run: dict, dt: float) -> "TriggerForm":
-        """The form a run's keys (KEYS, with their defaults) give, at sampling period dt [s]."""
-        v = {k: run.get(k, default) for k, default in KEYS.items()}
-        return cls(v["trigger_form"], v["trigger_margin"], dt, v["dynamic_theta"], v["dynamic_rate"])
 
     def rule(self, dim: int) -> TriggerRule:
         """A fresh rule for a condition whose signal has ``dim`` components."""

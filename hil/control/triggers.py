@@ -17,8 +17,9 @@ Euclidean.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, NamedTuple, Sequence
+from typing import NamedTuple
 
 from hil.control.backstepping import LawOutput, error_form, wrap
 from hil.control.references import RefSample
@@ -86,7 +87,7 @@ class Estimates(NamedTuple):
 
     theta_norm: float = 0.0
     g_norm: float = 0.0
-    alpha1: tuple[float, float] = (0.0, 0.0)
+    alpha1: Vec = (0.0, 0.0)
 
 
 class SensorErrors(NamedTuple):
@@ -133,7 +134,8 @@ class SensorTrigger:
         """Forget the held event: the next sample is an event."""
         self._held = None
 
-    def _take(self, q: Sequence[float], nu: Sequence[float], signals: tuple[Vec, Vec]) -> tuple[Vec, Vec]:
+    def _take(self, q: Sequence[float], nu: Sequence[float],
+              signals: tuple[Sequence[float], Sequence[float]]) -> tuple[Vec, Vec]:
         """The two conditions' signals of the sample (q, nu), as their rules decide on them (a
         sample equal to the last one, a held SIP, brings no new measurement)."""
         fresh = (tuple(q), tuple(nu)) != self._measured
@@ -216,6 +218,7 @@ class StateErrorTrigger(SensorTrigger):
             errors = ((qs[0] - qk[0], qs[1] - qk[1], wrap(qs[2] - qk[2])), (nus[0] - nuk[0], nus[1] - nuk[1]))
 
         def bounds():
+            assert nuk is not None, "the thresholds are asked for with a held event"
             velocity = self.gamma_bound(err, est, nu, nuk, u) if self.torque else self.velocity_bound(err, est)
             return self.position_bound(err), velocity
 
@@ -227,6 +230,7 @@ class StateErrorTrigger(SensorTrigger):
     def gamma_bound(self, err: SensorErrors, est: Estimates, nu: Sequence[float], nuk: Sequence[float],
                     u: Sequence[float]) -> float:
         """Threshold (4.52): |C2| zeta |Z2|^2 / ((|C2| + |Z1| + L |Theta-hat| |Z2| + 1) |Z2| + gamma)."""
+        assert self.phi is not None, "the torque robot's trigger has its regressor"
         n2, z2 = max(self.c2), norm(err.z2)
         phi_now = norm([x for row in self.phi(nu[0], nu[1]) for x in row])
         phi_k = norm([x for row in self.phi(nuk[0], nuk[1]) for x in row])

@@ -7,10 +7,10 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from hil.control import metrics  # noqa: E402
-from hil.mobile.sim import RunResult  # noqa: E402
+from hil.control import metrics
+from hil.mobile.sim import RunResult
 
 
 def _name(r: RunResult) -> str:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING
 
 from hil.tables import cell, grid
@@ -45,10 +44,10 @@ def table(scenario: Scenario, figures: list[dict]) -> str:
     if not any(head[1]):
         head = head[:1]
     rows = []
-    for spec, fig in zip(scenario.runs, figures):
+    for thesis, fig in zip(scenario.thesis, figures):
         rows.append([fig["label"] or fig["mode"], fig["mode"], cell(fig["zeta"])] + [cell(fig[k]) for k, _ in cols])
-        if spec.thesis:
-            rows.append(["  thesis", "", ""] + [cell(spec.thesis.get(k)) for k, _ in cols])
+        if thesis:
+            rows.append(["  thesis", "", ""] + [cell(thesis.get(k)) for k, _ in cols])
     events = [[fig["label"] or fig["mode"]] + [cell(_value(fig, k)) for k, _ in EVENTS] for fig in figures]
     title = f"{scenario.name}: {scenario.title}"
     source = f"({scenario.source})" if scenario.source else ""

@@ -1,122 +1,275 @@
 """The run descriptor: everything both agents need to run one experiment (DESIGN.md section 3).
 
 The controller agent sends it to the robot agent before step 0, so the robot agent needs no
-scenario of its own. ``RunDescriptor.from_dict`` validates every field and raises
-``ConfigError`` naming the offending key and value.
+scenario of its own. It is a validated model (hil.protocol.validation): ``RunDescriptor.from_dict``
+and the constructor check every field and raise ``ConfigError`` naming the offending key and value;
+its fields' descriptions are the run-key table of docs/scenarios.md.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import math
-from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal, get_args
 
-from hil.errors import ConfigError
+from pydantic import Field, field_validator, model_validator
+
 from hil.control.models import RobotModel, make_model
-from hil.control.patrolbot import ACCELERATIONS, SENSINGS, SIP_PERIODS, Sensor
+from hil.control.patrolbot import ACCELERATIONS, SIP_PERIODS, Sensor
 from hil.control.references import KINDS as REFERENCE_KINDS
-from hil.control.regularisation import FORMS as TRIGGER_FORMS, SIGMA_MODIFICATION, TriggerForm
+from hil.control.regularisation import SIGMA_MODIFICATION, Form, TriggerForm
+from hil.errors import ConfigError
+from hil.protocol.validation import (
+    Flag,
+    Integer,
+    Model,
+    Number,
+    Text,
+    Vector2,
+    Vector3,
+    Vector4,
+    Vector5,
+    suggest,
+    validate,
+)
 from netem import Channel, Spec, SpecError, parse
 
-MODES = ("tt", "ca", "sc")
-COMPENSATIONS = ("none", "eta", "predictor")
-SENSOR_TRIGGERS = ("hold", "literal")
-PREDICTOR_REFERENCES = ("shifted", "unshifted")
-PLANTS = ("torque", "velocity")
-CLOCKS = ("lockstep", "realtime")
-SCHEMES = ("etac",)
+Mode = Literal["tt", "ca", "sc"]
+Compensation = Literal["none", "eta", "predictor"]
+Clock = Literal["lockstep", "realtime"]
+Sensing = Literal["ideal", "arcos"]
+MODES: tuple[str, ...] = get_args(Mode)
+COMPENSATIONS: tuple[str, ...] = get_args(Compensation)
+CLOCKS: tuple[str, ...] = get_args(Clock)
+SENSINGS: tuple[str, ...] = get_args(Sensing)
 # what a live channel change may set (``hil channel set``, DESIGN.md section 5)
 CHANNEL_FIELDS = ("mode", "zeta", "trigger_form", "trigger_margin", "compensation", "netem_sc", "netem_ca",
                   "delay_sc", "delay_ca")
 
 
-@dataclass(frozen=True)
-class RunDescriptor:
-    """One run. Units: seconds, metres, radians; gains as diagonals.
+def _values(words: str):
+    return {"values": words}
 
-    Attributes
-    ----------
-    mode : channel mode, ``tt``, ``ca`` or ``sc``
-    zeta : trigger parameter in (0, 1) (unused in ``tt``)
-    T, dt : run length and sampling period [s]
-    plant : ``{"model": "torque" | "velocity", ...model parameters}`` (hil.control.models)
-    uncertainty : time-varying parameters of section 4.5 / 5.3.3 in the plant
-    initial_pose : (x [m], y [m], heading [rad]); the robot starts at rest
-    reference : ``{"kind": ..., ...}`` (hil.control.references)
-    gains : c1 (3), c2 (2), kappa1, gamma1 (n_theta), gamma2 (n_p), lipschitz, predictor (5)
-    adaptation : integrate the adaptive laws (false: known parameters, section 5.4)
-    compensation : ``none``, ``eta`` (5.14) or ``predictor`` (5.42)
-    predictor_reference : compare the prediction with q_r(t + tau_ca) (``shifted``) or q_r(t)
-    predictor_age : match measurements with predictions by their ``measured`` age (echoed
-        command sequence numbers) or by the ``constant`` nominal delays
-    sensor_trigger : ``hold`` (tracking-error hold, default) or ``literal`` (printed triggers)
-    trigger_form : every trigger's form: ``thesis`` (as printed), ``space`` (space-regularised: an
-        event also needs its error outside the noise margin) or ``dynamic`` (Girard's dynamic
-        threshold, with the margin) (hil.control.regularisation, docs/robust-triggering.md)
-    trigger_margin : the margin, ``"auto"`` (from the noise each agent observes) or a number >= 0
-        in the units of the trigger's error (0: the thesis's decisions)
-    dynamic_theta, dynamic_rate : theta [s] and lambda [1/s] of the dynamic form
-    sigma_modification : sigma of the adaptive laws' leakage toward the nominal parameters (each
-        estimate decays at Gamma_i sigma [1/s]); ``"auto"``: SIGMA_MODIFICATION under a robust form
-        with a margin in ``ca`` or ``sc``, none otherwise
-    delay_sc, delay_ca : constant one-way delays robot-to-controller and back [s] (shorthands)
-    netem_sc, netem_ca : each direction's netem spec (netem.spec), emulated at its receiver
-    projection : box factors (lo, hi) that keep G-hat within lo..hi times nominal
-    sensor_noise : standard deviations of the twin's measurement noise (x, y, theta, v, w)
-    sensing : ``ideal`` (the exact state plus sensor_noise at every sample) or ``arcos`` (SIPs every
-        sip_period, quantised as ARCOS reports them, noise and drift; a velocity robot then also
-        takes VEL/RVEL in their units, along the accel profile) (hil.control.patrolbot)
-    sip_period : [s] between SIPs with ``arcos`` sensing: 0.001 to 0.255, whole ms (ARCOS's SipCycle)
-    accel : with ``arcos`` sensing, the velocity robot's (accel, decel) of v [m/s^2] and of w [rad/s^2]
-    odometry_drift : with ``arcos`` sensing, (position [m/sqrt(m)], heading [rad/sqrt(m)]) drift
-    plant_step : largest RK4 step of the plant integration [s]
-    version : the channel configuration version, 1 at the start of a run, one more per live
-        change (``changed``)
-    """
 
-    scenario: str = "custom"
-    label: str = ""
-    mode: str = "tt"
-    zeta: float = 0.8
-    T: float = 30.0
-    dt: float = 0.02
-    seed: int = 0
-    clock: str = "lockstep"
-    scheme: str = "etac"
-    plant: dict = field(default_factory=lambda: {"model": "velocity"})
-    uncertainty: bool = False
-    initial_pose: tuple = (0.0, 0.0, 0.0)
-    reference: dict = field(default_factory=lambda: {"kind": "circle", "through_start": True})
-    gains: dict = field(default_factory=dict)
-    adaptation: bool = True
-    compensation: str = "none"
-    predictor_reference: str = "shifted"
-    predictor_age: str = "measured"
-    sensor_trigger: str = "hold"
-    trigger_form: str = "thesis"
-    trigger_margin: Any = "auto"
-    dynamic_theta: float = 2.0
-    dynamic_rate: float = 2.0
-    sigma_modification: Any = "auto"
-    delay_sc: float = 0.0
-    delay_ca: float = 0.0
-    netem_sc: str = ""
-    netem_ca: str = ""
-    projection: tuple = (0.5, 2.0)
-    sensor_noise: tuple = (0.0, 0.0, 0.0, 0.0, 0.0)
-    sensing: str = "ideal"
-    sip_period: float = 0.1
-    accel: tuple = ACCELERATIONS
-    odometry_drift: tuple = (0.0, 0.0)
-    plant_step: float = 0.005
-    version: int = 1
+def _auto_or_non_negative(value, info):
+    """``"auto"`` or a number >= 0 (the value as given, before any conversion)."""
+    if value == "auto":
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f'{info.field_name} must be "auto" or a number, got {value!r}')
+    if value < 0:
+        raise ValueError(f"{info.field_name}={value!r} must be >= 0")
+    return value
 
+
+def _each_at_least_zero(value, info):
+    """Every entry >= 0 (> 0 for the accelerations), where the entries are numbers at all."""
+    if isinstance(value, (list, tuple)):
+        strict = info.field_name == "accel"
+        for i, x in enumerate(value):
+            if isinstance(x, (int, float)) and not isinstance(x, bool) and (x < 0 or (strict and x == 0)):
+                raise ValueError(f"{info.field_name}[{i}]={x!r} must be {'>' if strict else '>='} 0")
+    return value
+
+
+class TriggerKeys(Model):
+    """The run keys of the triggers' form (robot runs, fleets and benchmarks alike)."""
+
+    trigger_form: Form = Field(
+        "thesis", description="every trigger's form: as printed, space-regularised, or dynamic "
+        "(docs/robust-triggering.md); `dynamic` is the recommended one on real sensors")
+    trigger_margin: Literal["auto"] | Number = Field(
+        "auto", description="the robust forms' margin: estimated from the noise each agent observes, or fixed "
+        "in the trigger error's units (0: the printed decisions, with `space`)",
+        json_schema_extra=_values('`"auto"` or a number ≥ 0'))
+    dynamic_theta: Number = Field(2.0, gt=0, description="θ [s] of the dynamic form",
+                                  json_schema_extra=_values("> 0, dt (rate + 1/theta) ≤ 1"))
+    dynamic_rate: Number = Field(2.0, ge=0, description="λ [1/s] of the dynamic form", json_schema_extra=_values("≥ 0"))
+
+    _margin = field_validator("trigger_margin", mode="before")(_auto_or_non_negative)
+
+    def trigger_at(self, dt: float) -> TriggerForm:
+        """The form of the run's triggers at sampling period dt [s] (hil.control.regularisation)."""
+        return TriggerForm(self.trigger_form, self.trigger_margin, dt, self.dynamic_theta, self.dynamic_rate)
+
+    def check_dynamic(self, dt: float) -> None:
+        """Girard's condition in discrete time: the dynamic variable stays >= 0 between samples."""
+        if dt * (self.dynamic_rate + 1.0 / self.dynamic_theta) > 1.0:
+            raise ValueError(f"dynamic_rate={self.dynamic_rate!r}, dynamic_theta={self.dynamic_theta!r}: dt (rate +"
+                             f" 1/theta) must be at most 1 (dt={dt!r}), or the dynamic variable could turn"
+                             f" negative between samples")
+
+
+class SensingKeys(Model):
+    """The run keys of what the robot's sensors report (robot runs and fleets)."""
+
+    sensing: Sensing = Field(
+        "ideal", description="what the twin's sensors report and how it takes commands: exactly (plus "
+        "`sensor_noise`), or as a PatrolBot over ARCOS (SIPs, quantisation, noise, drift; VEL/RVEL units and the "
+        "acceleration profile for the velocity robot) (docs/patrolbot.md)")
+    sensor_noise: Vector5 = Field((0.0,) * 5, description="standard deviations of the twin's noise on (x, y, θ, v, w)"
+                                   " [m, m, rad, m/s, rad/s]", json_schema_extra=_values("5 numbers ≥ 0"))
+    sip_period: Number = Field(0.1, gt=0, description="[s] between SIPs with `arcos` sensing (samples between SIPs "
+                               "get the last one)", json_schema_extra=_values("0.001-0.255, whole ms"))
+    odometry_drift: Vector2 = Field((0.0, 0.0), description="with `arcos` sensing: position [m/√m] and heading "
+                                    "[rad/√m] drift per distance travelled",
+                                    json_schema_extra=_values("2 numbers ≥ 0"))
+
+    _signs = field_validator("sensor_noise", "odometry_drift", mode="before")(_each_at_least_zero)
+
+    @field_validator("sip_period")
+    @classmethod
+    def _whole_ms(cls, value):
+        lo, hi = SIP_PERIODS
+        if not lo <= value <= hi or abs(value * 1000 - round(value * 1000)) > 1e-6:
+            raise ValueError(f"sip_period={value!r} must be a whole number of milliseconds from 1 to 255"
+                             f" (ARCOS's SipCycle), in seconds")
+        return value
+
+    def sensor_seeded(self, seed: int) -> Sensor:
+        """What the sensors report of the state (hil.control.patrolbot), drawing from ``seed``."""
+        return Sensor(self.sensing, self.sensor_noise, seed, self.sip_period, self.odometry_drift)
+
+
+class RunDescriptor(TriggerKeys, SensingKeys):
+    """One run. Units: seconds, metres, radians; gains as diagonals (each field's description)."""
+
+    scenario: Text = Field("custom", description="the scenario's name (for tables)",
+                           json_schema_extra=_values("string"))
+    label: Text = Field("", description="the run's name in tables and plots", json_schema_extra=_values("string"))
+    mode: Mode = Field("tt", description="channel mode (above)")
+    zeta: Number = Field(0.8, description="trigger parameter of (4.32)/(5.35) in `ca`, of the smart sensor in `sc`",
+                         json_schema_extra=_values("(0, 1)"))
+    T: Number = Field(30.0, gt=0, description="run length [s], a whole number of dt",
+                      json_schema_extra=_values("> 0, T ≥ dt"))
+    dt: Number = Field(0.02, gt=0, description="sampling period [s]", json_schema_extra=_values("> 0"))
+    seed: Integer = Field(0, description="seed of every random source (the twin's sensor noise, netem)",
+                          json_schema_extra=_values("integer"))
+    clock: Clock = Field("lockstep", description="the distributed runtime's clock; `hil sim` always runs in "
+                         "virtual time")
+    scheme: Literal["etac"] = Field("etac", description="the robot's scheme (the baselines of chapters 2 and 3 are"
+                                    " in the benchmarks below)")
+    plant: dict = Field(default_factory=lambda: {"model": "velocity"},
+                        description="plant model and parameters (below, docs/patrolbot.md)",
+                        json_schema_extra={"values": "table", "shown": '`{model = "velocity"}`'})
+    uncertainty: Flag = Field(False, description="time-varying parameters of section 4.5 (torque) or 5.3.3 "
+                              "(velocity) in the plant", json_schema_extra=_values("bool"))
+    initial_pose: Vector3 = Field((0.0, 0.0, 0.0), description="start pose [m, m, rad]; a scenario file writes "
+                                   "`{x, y, heading_deg}` or `{x, y, heading}`", json_schema_extra=_values(
+                                       "`{x, y, heading_deg}` or `{x, y, heading}`"))
+    reference: dict = Field(default_factory=lambda: {"kind": "circle", "through_start": True},
+                            description="`kind` and its parameters (below)",
+                            json_schema_extra={"values": "table", "shown": "circle through the start"})
+    gains: dict = Field(default_factory=dict, description="`c1` (3), `c2` (2), `kappa1` (5.14), `gamma1` (n_Θ: 2 "
+                        "torque, 4 velocity), `gamma2` (n_P: 4 torque, 3 velocity), `lipschitz` (L of 4.52/5.80), "
+                        "`predictor` (K of 5.42, 5 entries)", json_schema_extra={
+                            "values": "table", "shown": "section 4.5 (torque) / 5.3.3 (velocity) values"})
+    adaptation: Flag = Field(True, description="integrate the adaptive laws; false keeps the nominal parameters "
+                             "(section 5.4)", json_schema_extra=_values("bool"))
+    compensation: Compensation = Field("none", description="auxiliary system (5.14) or state predictor (5.42)")
+    predictor_reference: Literal["shifted", "unshifted"] = Field(
+        "shifted", description="compare the prediction with q_r(t + τ_ca) or, as printed, q_r(t) (docs/errata.md)")
+    predictor_age: Literal["measured", "constant"] = Field(
+        "measured", description="how the predictor matches a measurement with its prediction: echoed command "
+        "sequence numbers, or the nominal delays (docs/netem.md)")
+    sensor_trigger: Literal["hold", "literal"] = Field(
+        "hold", description="the smart sensor's trigger (docs/errata.md)")
+    sigma_modification: Literal["auto"] | Number = Field(
+        "auto", description="σ of the adaptive laws' leak toward the nominal parameters (rate Γ_i σ [1/s]); "
+        "`auto`: 0.01 with a robust form and a margin in `ca`/`sc`, 0 otherwise",
+        json_schema_extra=_values('`"auto"` or a number ≥ 0'))
+    delay_sc: Number = Field(0.0, ge=0, description="constant one-way delay robot-to-controller [s], emulated by "
+                             "netem at the receiver (shorthand for `delay`)", json_schema_extra=_values("≥ 0"))
+    delay_ca: Number = Field(0.0, ge=0, description="the same, controller-to-robot [s]",
+                             json_schema_extra=_values("≥ 0"))
+    netem_sc: Text = Field("", description="robot-to-controller impairments as tc netem writes them, e.g. "
+                           '`"delay 100ms 10ms loss 1%"` (docs/netem.md)', json_schema_extra=_values("netem words"))
+    netem_ca: Text = Field("", description="controller-to-robot impairments", json_schema_extra=_values("netem words"))
+    projection: Vector2 = Field((0.5, 2.0), description="box of Ĝ around its nominal value",
+                                 json_schema_extra=_values("`[lo, hi]`, 0 < lo ≤ 1 ≤ hi"))
+    accel: Vector4 = Field(ACCELERATIONS, description="with `arcos` sensing: v's acceleration and deceleration "
+                            "[m/s²], w's [rad/s²] (the PatrolBot's 300 mm/s², 100 deg/s²)",
+                            json_schema_extra={"values": "4 numbers > 0", "shown": "`[0.3, 0.3, 1.745, 1.745]`"})
+    plant_step: Number = Field(0.005, gt=0, description="largest RK4 step of the plant [s]",
+                               json_schema_extra=_values("> 0"))
+    version: Integer = Field(1, ge=1, description="the channel configuration version: 1 at the start of a run, one "
+                             "more per live change", json_schema_extra=_values("≥ 1"))
+
+    # -- validation -----------------------------------------------------------------------------
+    _sigma = field_validator("sigma_modification", mode="before")(_auto_or_non_negative)
+    _accel = field_validator("accel", mode="before")(_each_at_least_zero)
+
+    @field_validator("projection")
+    @classmethod
+    def _box(cls, value):
+        lo, hi = value
+        if lo <= 0:
+            raise ValueError(f"projection[0]={lo!r} must be > 0")
+        if lo > 1.0:
+            raise ValueError(f"projection[0]={lo!r} must be at most 1 (the box must hold the nominal value)")
+        if hi < 1.0:
+            raise ValueError(f"projection[1]={hi!r} must be >= 1")
+        return value
+
+    @field_validator("plant")
+    @classmethod
+    def _plant(cls, value):
+        kind = value.get("model") if isinstance(value, dict) else None
+        if kind not in PLANT_MODELS:
+            raise ValueError(f"plant.model={kind!r} is not one of {', '.join(PLANT_MODELS)}")
+        validate(PLANT_MODELS[kind], {k: v for k, v in value.items() if k != "model"}, unknown="plant",
+                 path="plant.", suffix=f" for model {kind!r}")
+        return dict(value)
+
+    @field_validator("reference")
+    @classmethod
+    def _reference(cls, value):
+        kind = value.get("kind") if isinstance(value, dict) else None
+        if kind not in REFERENCE_MODELS:
+            raise ValueError(f"reference.kind={kind!r} is not one of {', '.join(REFERENCE_MODELS)}")
+        validate(REFERENCE_MODELS[kind], {k: v for k, v in value.items() if k != "kind"}, unknown="reference",
+                 path="reference.", suffix=f" for {kind!r}")
+        if value.get("through_start") and {"centre", "phase"} & set(value):
+            raise ValueError("reference.through_start = true places the circle itself: drop centre and phase")
+        return dict(value)
+
+    @model_validator(mode="after")
+    def _together(self) -> RunDescriptor:
+        if self.mode != "tt" and not 0.0 < self.zeta < 1.0:
+            raise ValueError(f"zeta={self.zeta!r} must be in (0, 1)")
+        if self.dt > self.T or abs(self.T / self.dt - round(self.T / self.dt)) > 1e-9:
+            raise ValueError(f"T={self.T!r} must be a whole number of sampling periods dt={self.dt!r}")
+        self.check_dynamic(self.dt)
+        for direction in ("sc", "ca"):
+            self.netem(direction)
+        self._check_gains()
+        model = self.model(nominal=True)
+        g11, g12, g21, g22 = model.g_matrix(model.parameters(0.0)[1])
+        if abs(g11 * g22 - g12 * g21) < 1e-12:
+            raise ValueError(f"plant parameters {self.plant!r} give a singular input matrix G")
+        return self
+
+    def _check_gains(self) -> None:
+        model = self.model(nominal=True)
+        allowed = default_gains(self.plant["model"])
+        for key in self.gains:
+            if key not in allowed:
+                raise ValueError(f"unknown gain 'gains.{key}'{suggest(key, allowed)}")
+        sizes = {"c1": 3, "c2": 2, "gamma1": model.n_theta, "gamma2": model.n_p, "predictor": 5}
+        for name, size in sizes.items():
+            value = self.gain(name)
+            if not isinstance(value, (list, tuple)) or len(value) != size:
+                raise ValueError(f"gains.{name} must be a list of {size} numbers, got {value!r}")
+            for i, x in enumerate(value):
+                _number(f"gains.{name}[{i}]", x, closed=name.startswith("gamma"))
+        for name in ("kappa1", "lipschitz"):
+            _number(f"gains.{name}", self.gain(name), closed=True)
+
+    # -- what the run is ------------------------------------------------------------------------
     @property
     def steps(self) -> int:
         """Number of samples, T / dt."""
-        return int(round(self.T / self.dt))
+        return round(self.T / self.dt)
 
     def model(self, nominal: bool = False) -> RobotModel:
         """The plant model; ``nominal`` drops the time-varying uncertainty (the controller's view)."""
@@ -125,11 +278,11 @@ class RunDescriptor:
 
     def sensor(self) -> Sensor:
         """What the twin's sensors report of its state (hil.control.patrolbot), seeded with the run's seed."""
-        return Sensor(self.sensing, self.sensor_noise, self.seed, self.sip_period, self.odometry_drift)
+        return self.sensor_seeded(self.seed)
 
     def trigger(self) -> TriggerForm:
         """The form of this run's triggers (hil.control.regularisation)."""
-        return TriggerForm.of(self.to_dict(), self.dt)
+        return self.trigger_at(self.dt)
 
     @property
     def arcos_actuation(self) -> bool:
@@ -151,7 +304,8 @@ class RunDescriptor:
         text, shorthand = getattr(self, f"netem_{direction}"), getattr(self, f"delay_{direction}")
         if shorthand:
             if "delay" in text.split():
-                raise ConfigError(f"delay_{direction}={shorthand!r} and netem_{direction} both set a delay: give it once")
+                raise ConfigError(f"delay_{direction}={shorthand!r} and netem_{direction} both set a delay:"
+                                  f" give it once")
             text = f"delay {shorthand * 1e3!r}ms {text}"
         try:
             return parse(text, f"netem_{direction}")
@@ -177,163 +331,126 @@ class RunDescriptor:
         """The live-changeable fields and the version, as plain data."""
         return {"version": self.version, **{k: getattr(self, k) for k in CHANNEL_FIELDS}}
 
-    def changed(self, changes: dict[str, Any]) -> "RunDescriptor":
+    # -- changing and sending it ----------------------------------------------------------------
+    def changed(self, changes: dict[str, Any]) -> RunDescriptor:
         """The next version with ``changes`` (channel fields only), validated; ConfigError names
-        an offending key or value."""
+        an offending key or value. A direction's netem spec replaces its delay shorthand unless the
+        change gives that too (``netem_replaces_delay``)."""
         for key in changes:
             if key not in CHANNEL_FIELDS:
                 raise ConfigError(f"{key!r} cannot change during a run (only {', '.join(CHANNEL_FIELDS)})")
-        data = {**self.to_dict(), **changes, "version": self.version + 1}
-        return RunDescriptor.from_dict(data)
+        return RunDescriptor.from_dict({**self.to_dict(), **netem_replaces_delay(changes), "version": self.version + 1})
+
+    def replaced(self, **changes: Any) -> RunDescriptor:
+        """This descriptor with ``changes`` (any fields), validated."""
+        return RunDescriptor.from_dict({**self.to_dict(), **changes})
 
     def to_dict(self) -> dict:
         """Plain data (lists, dicts, numbers, strings) for JSON and messages."""
-        return dataclasses.asdict(self)
+        data = self.model_dump()
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in data.items()}
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> "RunDescriptor":
+    def from_dict(cls, data: dict[str, Any]) -> RunDescriptor:
         """Validate and build; raises ConfigError naming the offending key and value."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        for key in data:
-            if key not in names:
-                raise ConfigError(f"unknown run key {key!r}{_suggest(key, names)}")
-        kw = {k: (tuple(v) if isinstance(v, list) and k in _TUPLES else v) for k, v in data.items()}
-        try:
-            desc = cls(**kw)
-        except TypeError as exc:
-            raise ConfigError(str(exc)) from None
-        desc.validate()
-        return desc
-
-    def validate(self) -> None:
-        """Check every field; raise ConfigError with the key and value at the first bad one."""
-        for f in dataclasses.fields(self):
-            if f.name not in _AUTO:
-                _like(f.name, getattr(self, f.name), _field_default(f))
-        if self.sigma_modification != "auto":
-            _number("sigma_modification", self.sigma_modification, lo=0.0, closed=True, what='"auto" or a number')
-        _choice("mode", self.mode, MODES)
-        _choice("compensation", self.compensation, COMPENSATIONS)
-        _choice("sensor_trigger", self.sensor_trigger, SENSOR_TRIGGERS)
-        _choice("predictor_reference", self.predictor_reference, PREDICTOR_REFERENCES)
-        _choice("predictor_age", self.predictor_age, ("measured", "constant"))
-        _choice("clock", self.clock, CLOCKS)
-        _choice("scheme", self.scheme, SCHEMES)
-        _number("dt", self.dt, lo=0.0)
-        _number("T", self.T, lo=0.0)
-        if self.T < self.dt or abs(self.T / self.dt - round(self.T / self.dt)) > 1e-9:
-            raise ConfigError(f"T={self.T!r} must be a whole number of sampling periods dt={self.dt!r}")
-        _number("plant_step", self.plant_step, lo=0.0)
-        validate_sensing(self.sensing, self.sensor_noise, self.sip_period, self.odometry_drift)
-        trigger_form(self.to_dict(), self.dt)
-        if self.version < 1:
-            raise ConfigError(f"version={self.version!r} must be at least 1")
-        if self.mode != "tt":
-            _number("zeta", self.zeta, lo=0.0, hi=1.0)
-        for name in ("delay_sc", "delay_ca"):
-            _number(name, getattr(self, name), lo=0.0, closed=True)
-        for direction in ("sc", "ca"):
-            self.netem(direction)
-        self._validate_plant()
-        self._validate_vectors()
-        self._validate_reference()
-
-    def _validate_plant(self) -> None:
-        kind = self.plant.get("model")
-        _choice("plant.model", kind, PLANTS)
-        defaults = {f.name: f.default for f in dataclasses.fields(type(make_model(kind, {})))}
-        defaults.pop("uncertain")
-        for key, value in self.plant.items():
-            if key == "model":
-                continue
-            if key not in defaults:
-                raise ConfigError(f"unknown plant key 'plant.{key}' for model {kind!r}{_suggest(key, defaults)}")
-            _like(f"plant.{key}", value, defaults[key])
-            if key in _POSITIVE:
-                _number(f"plant.{key}", value, lo=0.0)
-            elif key == "d":
-                _number("plant.d", value, lo=0.0, closed=True)
-        model = self.model(nominal=True)
-        _, p = model.parameters(0.0)
-        g11, g12, g21, g22 = model.g_matrix(p)
-        if abs(g11 * g22 - g12 * g21) < 1e-12:
-            raise ConfigError(f"plant parameters {self.plant!r} give a singular input matrix G")
-
-    def _validate_vectors(self) -> None:
-        model = self.model(nominal=True)
-        sizes = {"c1": 3, "c2": 2, "gamma1": model.n_theta, "gamma2": model.n_p, "predictor": 5}
-        allowed = set(default_gains(self.plant["model"]))
-        for key in self.gains:
-            if key not in allowed:
-                raise ConfigError(f"unknown gain 'gains.{key}'{_suggest(key, allowed)}")
-        for name, size in sizes.items():
-            value = self.gain(name)
-            if not isinstance(value, (list, tuple)) or len(value) != size:
-                raise ConfigError(f"gains.{name} must be a list of {size} numbers, got {value!r}")
-            for i, x in enumerate(value):
-                _number(f"gains.{name}", x, lo=0.0, closed=name.startswith("gamma"), index=i)
-        _number("gains.kappa1", self.gain("kappa1"), lo=0.0, closed=True)
-        _number("gains.lipschitz", self.gain("lipschitz"), lo=0.0, closed=True)
-        for i, x in enumerate(self.accel):
-            _number("accel", x, lo=0.0, index=i)
-        lo, hi = self.projection
-        _number("projection", lo, lo=0.0, index=0)
-        _number("projection", hi, lo=1.0, closed=True, index=1)
-        if lo > 1.0:
-            raise ConfigError(f"projection[0]={lo!r} must be at most 1 (the box must hold the nominal value)")
-
-    def _validate_reference(self) -> None:
-        kind = self.reference.get("kind")
-        _choice("reference.kind", kind, tuple(REFERENCE_KINDS))
-        cls = REFERENCE_KINDS[kind]
-        allowed = {f.name for f in dataclasses.fields(cls)} | ({"through_start"} if kind == "circle" else set())
-        for key, value in self.reference.items():
-            if key == "kind":
-                continue
-            if key not in allowed:
-                raise ConfigError(f"unknown reference key 'reference.{key}' for {kind!r}{_suggest(key, allowed)}")
-            _like(f"reference.{key}", value, True if key == "through_start" else getattr(cls, key))
-            if key in _POSITIVE:
-                _number(f"reference.{key}", value, lo=0.0)
-            if key == "omega" and value == 0:
-                raise ConfigError("reference.omega=0 gives a standing reference; it must be non-zero")
-        if self.reference.get("through_start") and {"centre", "phase"} & set(self.reference):
-            raise ConfigError("reference.through_start = true places the circle itself: drop centre and phase")
+        if not isinstance(data, dict):
+            raise ConfigError(f"a run descriptor must be a table, got {data!r}")
+        return validate(cls, data)
 
 
-_POSITIVE = {"m", "r", "b", "I", "u_max", "v_max", "w_max", "radius", "a", "speed"}
-_TUPLES = {"initial_pose", "projection", "sensor_noise", "accel", "odometry_drift"}
-_AUTO = ("trigger_margin", "sigma_modification")  # "auto" or a number
+def netem_replaces_delay(changes: dict[str, Any]) -> dict[str, Any]:
+    """``changes`` where a direction's netem spec given without its delay shorthand sets that
+    shorthand to 0: the spec given replaces the scenario's delay (hil sim, hil controller and
+    hil channel set alike)."""
+    out = dict(changes)
+    for d in ("sc", "ca"):
+        if f"netem_{d}" in changes and f"delay_{d}" not in changes:
+            out[f"delay_{d}"] = 0.0
+    return out
 
 
-def validate_sensing(sensing: Any, noise: Any, sip_period: Any, drift: Any) -> None:
-    """The sensing keys of a run (robot or fleet); ConfigError names the offending one."""
-    _choice("sensing", sensing, SENSINGS)
-    for name, value, size in (("sensor_noise", noise, 5), ("odometry_drift", drift, 2)):
-        if not isinstance(value, (list, tuple)) or len(value) != size:
-            raise ConfigError(f"{name} must be a list of {size} numbers, got {value!r}")
-        for i, x in enumerate(value):
-            _number(name, x, lo=0.0, closed=True, index=i)
-    _number("sip_period", sip_period, lo=0.0)
-    lo, hi = SIP_PERIODS
-    if not lo <= sip_period <= hi or abs(sip_period * 1000 - round(sip_period * 1000)) > 1e-6:
-        raise ConfigError(f"sip_period={sip_period!r} must be a whole number of milliseconds from 1 to 255"
-                          f" (ARCOS's SipCycle), in seconds")
+def _number(where: str, value: Any, closed: bool = False) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{where} must be a finite number, got {value!r}")
+    if value < 0 or (value == 0 and not closed):
+        raise ValueError(f"{where}={value!r} must be {'>=' if closed else '>'} 0")
 
 
-def trigger_form(run: dict, dt: float) -> TriggerForm:
-    """The trigger form a run's keys give (robot, fleet or benchmark run), validated; ConfigError
-    names the offending key."""
-    form = TriggerForm.of(run, dt)
-    _choice("trigger_form", form.name, TRIGGER_FORMS)
-    if form.margin != "auto":
-        _number("trigger_margin", form.margin, lo=0.0, closed=True, what='"auto" or a number')
-    _number("dynamic_theta", form.theta, lo=0.0)
-    _number("dynamic_rate", form.rate, lo=0.0, closed=True)
-    if dt * (form.rate + 1.0 / form.theta) > 1.0:
-        raise ConfigError(f"dynamic_rate={form.rate!r}, dynamic_theta={form.theta!r}: dt (rate + 1/theta) must be at"
-                          f" most 1 (dt={dt!r}), or the dynamic variable could turn negative between samples")
-    return form
+def _key(default: Any, description: str, values: str, **bounds: Any) -> Any:
+    return Field(default, description=description, json_schema_extra=_values(values), **bounds)
+
+
+class _TorquePlant(Model):
+    """``plant = {model = "torque", ...}``: the torque robot (4.12)-(4.13) of section 4.5."""
+
+    m: Number = _key(10.0, "mass [kg]", "> 0", gt=0)
+    r: Number = _key(0.1, "wheel radius [m]", "> 0", gt=0)
+    b: Number = _key(0.5, "half the wheel track [m]", "> 0", gt=0)
+    d: Number = _key(0.5, "wheel axle to centre of mass [m]", "≥ 0", ge=0)
+    I: Number = _key(2.5, "moment of inertia [kg m²]", "> 0", gt=0)
+    literal_g: Flag = _key(False, "G's second row as printed in (4.13), without the 1/r of (4.7) (docs/errata.md)",
+                           "bool")
+    u_max: Number = _key(100.0, "torque limit per wheel [N m]", "> 0", gt=0)
+
+
+class _VelocityPlant(Model):
+    """``plant = {model = "velocity", ...}``: the PatrolBot's velocity-input model (5.10)-(5.11)."""
+
+    theta: Vector4 = _key((2.5, 0.05, 0.05, 2.5), "Θ1-Θ4 [1/s, m, 1/m, 1/s] (docs/patrolbot.md)", "4 numbers")
+    p: Vector3 = _key((2.5, 2.5, 0.0), "p1, p2 [1/s] (G's diagonal) and the drift p3 [m/s²]", "3 numbers")
+    v_max: Number = _key(2.2, "linear velocity limit [m/s]", "> 0", gt=0)
+    w_max: Number = _key(math.radians(150.0), "angular velocity limit [rad/s] (150 deg/s)", "> 0", gt=0)
+
+
+class _Periodic(Model):
+    omega: Number = 0.5
+
+    @field_validator("omega")
+    @classmethod
+    def _moving(cls, value):
+        if value == 0:
+            raise ValueError("reference.omega=0 gives a standing reference; it must be non-zero")
+        return value
+
+
+class _Circle(_Periodic):
+    """``reference = {kind = "circle", ...}``."""
+
+    radius: Number = _key(1.0, "radius [m]", "> 0", gt=0)
+    omega: Number = _key(0.5, "angular rate [rad/s]", "≠ 0")
+    centre: Vector2 = _key((0.0, 0.0), "centre [m]", "2 numbers")
+    phase: Number = _key(0.0, "angle of the start point seen from the centre [rad]", "number")
+    through_start: Flag = _key(False, "place the circle so that it starts at the start pose, tangent "
+                               "to its heading (the default when no reference is given)", "bool")
+
+
+class _Lemniscate(_Periodic):
+    """``reference = {kind = "lemniscate", ...}``: Bernoulli's lemniscate (5.37)."""
+
+    a: Number = _key(1.2, "a_ref [m]", "> 0", gt=0)
+    omega: Number = _key(0.1, "angular rate [rad/s]", "≠ 0")
+    origin: Vector2 = _key((0.0, 0.0), "centre [m]", "2 numbers")
+
+
+class _FigureEight(_Lemniscate):
+    """``reference = {kind = "figure-eight", ...}``: Gerono's lemniscate."""
+
+    a: Number = _key(1.0, "half-width [m]", "> 0", gt=0)
+    omega: Number = _key(0.2, "angular rate [rad/s]", "≠ 0")
+
+
+class _Line(Model):
+    """``reference = {kind = "line", ...}``."""
+
+    start: Vector2 = _key((0.0, 0.0), "start [m]", "2 numbers")
+    heading: Number = _key(0.0, "direction [rad]", "number")
+    speed: Number = _key(0.2, "speed along the line [m/s]", "> 0", gt=0)
+
+
+PLANT_MODELS: dict[str, type[Model]] = {"torque": _TorquePlant, "velocity": _VelocityPlant}
+REFERENCE_MODELS: dict[str, type[Model]] = {"circle": _Circle, "lemniscate": _Lemniscate, "figure-eight": _FigureEight,
+                                             "line": _Line}
+assert set(REFERENCE_MODELS) == set(REFERENCE_KINDS)
 
 
 def default_gains(plant: str) -> dict:
@@ -343,52 +460,3 @@ def default_gains(plant: str) -> dict:
                 "gamma2": [10.0, 10.0, 10.0, 10.0], "lipschitz": 1.0, "predictor": [2.0] * 5}
     return {"c1": [0.8, 0.9, 1.2], "c2": [4.0, 4.0], "kappa1": 6.0, "gamma1": [1.0] * 4,
             "gamma2": [1.0] * 3, "lipschitz": 1.0, "predictor": [2.0] * 5}
-
-
-def _choice(name: str, value: Any, allowed: tuple) -> None:
-    if value not in allowed:
-        raise ConfigError(f"{name}={value!r} is not one of {', '.join(allowed)}")
-
-
-def _number(name: str, value: Any, lo: float | None = None, hi: float | None = None, closed: bool = False,
-            finite_only: bool = False, index: int | None = None, what: str = "a finite number") -> None:
-    where = f"{name}[{index}]" if index is not None else name
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ConfigError(f"{where} must be {what}, got {value!r}")
-    if finite_only:
-        return
-    if hi is not None and not lo < value < hi:
-        raise ConfigError(f"{where}={value!r} must be in ({lo:g}, {hi:g})")
-    if lo is not None and (value < lo or (value == lo and not closed)):
-        raise ConfigError(f"{where}={value!r} must be {'>=' if closed else '>'} {lo:g}")
-
-
-def _field_default(f: dataclasses.Field) -> Any:
-    return f.default if f.default is not dataclasses.MISSING else f.default_factory()
-
-
-def _like(name: str, value: Any, default: Any) -> None:
-    """Check that value has the shape of the default: bool, str, int, table, n numbers, or a number."""
-    kinds = ((bool, "true or false"), (str, "a string"), (dict, "a table"))
-    for kind, words in kinds:
-        if isinstance(default, kind):
-            if not isinstance(value, kind):
-                raise ConfigError(f"{name} must be {words}, got {value!r}")
-            return
-    if isinstance(default, int):
-        if not isinstance(value, int) or isinstance(value, bool):
-            raise ConfigError(f"{name} must be an integer, got {value!r}")
-    elif isinstance(default, tuple):
-        if not isinstance(value, (list, tuple)) or len(value) != len(default):
-            raise ConfigError(f"{name} must be a list of {len(default)} numbers, got {value!r}")
-        for i, x in enumerate(value):
-            _number(name, x, finite_only=True, index=i)
-    else:
-        _number(name, value, finite_only=True)
-
-
-def _suggest(key: str, known) -> str:
-    import difflib
-
-    close = difflib.get_close_matches(key, sorted(known), n=1)
-    return f" (did you mean {close[0]!r}?)" if close else ""

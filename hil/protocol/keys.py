@@ -55,6 +55,16 @@ def alive(robot: str, role: str) -> str:
     return f"hil/{robot}/alive/{role}"
 
 
+def history(agent: str) -> str:
+    """A fleet agent's queryable of the states it has sent (a late subscriber asks it)."""
+    return f"hil/{agent}/history"
+
+
+def fleet_agents(fleet: str) -> str:
+    """The ids of every agent of fleet ``fleet`` (``<fleet>-leader``, ``<fleet>-f1``, ...), as a key chunk."""
+    return f"{fleet}-$*"
+
+
 def valid_id(robot: str) -> bool:
     """A robot id is one key chunk: letters, digits, '-' and '_'."""
     return bool(robot) and all(c.isalnum() or c in "-_" for c in robot)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import Any
 
 import msgpack
 
@@ -101,6 +102,7 @@ class AgentStateMsg:
     version: int = SCHEMA_VERSION
 
 
+Message = StateMsg | CommandMsg | TickMsg | HeartbeatMsg | AgentStateMsg
 WIRE_TYPES = {StateMsg: "state", CommandMsg: "cmd", TickMsg: "tick", HeartbeatMsg: "heartbeat",
               AgentStateMsg: "agent-state"}
 CONTENT_REASONS = frozenset({"missing or extra field", "sequence number", "misshapen field", "non-finite number"})
@@ -112,7 +114,7 @@ def encode(msg, run: int) -> bytes:
     return msgpack.packb({"v": msg.version, "type": WIRE_TYPES[type(msg)], "run": run, **body})
 
 
-def decode(data: bytes, kind: type, run: int):
+def decode(data: bytes, kind: type[Message], run: int):
     """(message, None) if ``data`` is a valid ``kind`` of run ``run``, else (None, reason)."""
     try:
         obj = msgpack.unpackb(data, raw=False)
@@ -129,7 +131,7 @@ def decode(data: bytes, kind: type, run: int):
     names = [f.name for f in fields(kind) if f.name != "version"]
     if set(obj) != set(names) | {"v", "type", "run"}:
         return None, "missing or extra field"
-    values = {n: tuple(obj[n]) if isinstance(obj[n], list) else obj[n] for n in names}
+    values: dict[str, Any] = {n: tuple(obj[n]) if isinstance(obj[n], list) else obj[n] for n in names}
     msg = kind(**values)
     reason = problem(msg, kind)
     return (None, reason) if reason else (msg, None)
@@ -144,7 +146,7 @@ def _whole(x, lowest: int) -> bool:
     return isinstance(x, int) and not isinstance(x, bool) and x >= lowest
 
 
-def problem(msg, kind: type) -> str | None:
+def problem(msg, kind: type[Message]) -> str | None:
     """Why ``msg`` is not a valid message of ``kind``, or None if it is.
 
     Reasons: ``not a <kind>``, ``schema version``, ``sequence number``, ``misshapen field``
@@ -158,18 +160,18 @@ def problem(msg, kind: type) -> str | None:
         return "schema version"
     if not _whole(msg.seq, 0):
         return "sequence number"
-    if kind is TickMsg:
+    if isinstance(msg, TickMsg):
         return None if _whole(msg.sent, 0) else "misshapen field"
-    if kind is HeartbeatMsg:
+    if isinstance(msg, HeartbeatMsg):
         return None
-    if kind is AgentStateMsg:
+    if isinstance(msg, AgentStateMsg):
         vectors = [(msg.q, 3), (msg.dq, 3), (msg.ddq, 3)]
         if not all(_numbers(v, n) for v, n in vectors):
             return "misshapen field"
         return None if all(math.isfinite(x) for v, _ in vectors for x in v) else "non-finite number"
     if not _whole(msg.cfg, 1):
         return "misshapen field"
-    if kind is StateMsg:
+    if isinstance(msg, StateMsg):
         counter, vectors = msg.cmd_seq, [((msg.t, msg.hold), 2), (msg.q, 3), (msg.nu, 2)]
     else:
         counter, vectors = msg.state_seq, [((msg.t, msg.theta_norm, msg.g_norm), 3), (msg.u, 2), (msg.alpha1, 2)]
@@ -180,7 +182,7 @@ def problem(msg, kind: type) -> str | None:
     return None
 
 
-def rejection(msg, kind: type, last_seq: int | None) -> str | None:
+def rejection(msg, kind: type[Message], last_seq: int | None) -> str | None:
     """``problem``, or "stale sequence number" if msg is not newer than the last one taken."""
     reason = problem(msg, kind)
     if reason is None and last_seq is not None and msg.seq <= last_seq:

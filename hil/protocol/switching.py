@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 from hil.protocol.descriptor import RunDescriptor
 
@@ -72,7 +72,8 @@ class ChannelSwitch:
         """The version in force."""
         return self.phases[-1].desc
 
-    def place(self, new: RunDescriptor, lead: int, floor: int, attempt: str, hold: bool = False) -> tuple[int, str | None]:
+    def place(self, new: RunDescriptor, lead: int, floor: int, attempt: str,
+              hold: bool = False) -> tuple[int, str | None]:
         """The robot agent's side: prepare ``new`` for step K = max(floor, the step begun) + lead,
         chosen under the lock so that the loop cannot move meanwhile; (K, None or why not).
 

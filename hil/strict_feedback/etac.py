@@ -25,8 +25,8 @@ the adaptive law is the derivative of the estimate (ERRATA: the thesis writes it
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 from hil.control.regularisation import TriggerForm
 from hil.control.sampling import delay_steps
@@ -129,6 +129,7 @@ class BacksteppingETAC:
         if event:
             self._rule.sent()
             self.u_et = u
+        assert self.u_et is not None, "the first sample is an event"
         if self.trace is not None:
             self.trace.append(Step(z1, z2, u, self.u_et, e, J, self.eta1, self._eta2, self.theta_hat, theta_dot))
         self.advance(theta_dot)

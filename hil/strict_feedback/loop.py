@@ -16,8 +16,9 @@ from __future__ import annotations
 import math
 import random
 from collections import deque
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, NamedTuple, Protocol, Sequence
+from typing import NamedTuple, Protocol
 
 from hil.control import metrics
 from hil.control.models import rk4
@@ -68,16 +69,17 @@ def simulate(f: Callable[[float, Vec, Sequence[float]], Vec], scheme: Scheme, x0
     gives the standard deviation of the measurement noise on each state (units of the state), drawn
     from ``seed``."""
     delay = delay_steps(tau, dt)
-    if abs(getattr(scheme, "dt", dt) - dt) > 1e-12:
-        raise ValueError(f"the scheme samples every {scheme.dt!r} s, the loop every {dt!r} s")
-    if abs(getattr(scheme, "tau_ca", tau) - tau) > 1e-12:
-        raise ValueError(f"the scheme's commands take tau_ca={scheme.tau_ca!r} s to the plant, the loop's tau={tau!r} s")
+    scheme_dt, scheme_tau = getattr(scheme, "dt", dt), getattr(scheme, "tau_ca", tau)
+    if abs(scheme_dt - dt) > 1e-12:
+        raise ValueError(f"the scheme samples every {scheme_dt!r} s, the loop every {dt!r} s")
+    if abs(scheme_tau - tau) > 1e-12:
+        raise ValueError(f"the scheme's commands take tau_ca={scheme_tau!r} s to the plant, the loop's tau={tau!r} s")
     x = tuple(float(v) for v in x0)
     out = LoopResult(dt)
     in_flight: deque = deque()  # (step of arrival, command) not yet at the plant
     applied: Vec | None = None
     rng = random.Random(seed)
-    for k in range(int(round(T / dt))):
+    for k in range(round(T / dt)):
         if not all(math.isfinite(v) for v in x) or abs(x[0]) > bound:
             out.diverged = True
             break

@@ -7,8 +7,8 @@ the delayed input u(t - tau) supplied by the loop (hil.strict_feedback.loop).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 
@@ -38,9 +38,9 @@ class MimoModel:
 
     def f(self, t: float, x: Sequence[float], u: Sequence[float]) -> Vec:
         """(3.2) as an update function."""
-        x = np.asarray(x, dtype=float)
+        state = np.asarray(x, dtype=float)
         n = self.n
-        return tuple(np.concatenate((x[n:], self.phi(x).T @ self.theta + self.G @ np.asarray(u, dtype=float))))
+        return tuple(np.concatenate((state[n:], self.phi(state).T @ self.theta + self.G @ np.asarray(u, dtype=float))))
 
 
 @dataclass(frozen=True)
@@ -105,7 +105,7 @@ class CylindricalArm:
         return (1.0 / self.J, 1.0 / (self.m1 + self.m2), 1.0 / self.m2)
 
     @staticmethod
-    def phi_diag(x: Sequence[float]) -> Vec:
+    def phi_diag(x: Sequence[float] | np.ndarray) -> Vec:
         """The diagonal of Phi(x) = diag(x3 x4 x6, x3, -x3 x4)."""
         return (x[2] * x[3] * x[5], x[2], -x[2] * x[3])
 

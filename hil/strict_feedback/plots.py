@@ -7,9 +7,11 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import itertools
 
-from hil.strict_feedback.benchmark import BenchmarkResult, outputs  # noqa: E402
+import matplotlib.pyplot as plt
+
+from hil.strict_feedback.benchmark import BenchmarkResult, outputs
 
 
 def write(results: list[BenchmarkResult], directory: str | Path, stem: str) -> list[Path]:
@@ -67,7 +69,7 @@ def _iet(results):
     for r in results:
         ev = r.loop.events
         if len(ev) > 1 and r.run.mode != "tt":
-            ax.plot([k * r.run.dt for k in ev[1:]], [(b - a) * r.run.dt for a, b in zip(ev, ev[1:])], ".", ms=3,
+            ax.plot([k * r.run.dt for k in ev[1:]], [(b - a) * r.run.dt for a, b in itertools.pairwise(ev)], ".", ms=3,
                     label=r.run.label)
     ax.set(xlabel="t [s]", ylabel="inter-event time [s]", title="Inter-event times")
     ax.legend(fontsize=6)

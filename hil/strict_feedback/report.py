@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from hil.tables import cell, grid
-from hil.strict_feedback.benchmark import Benchmark
+
+if TYPE_CHECKING:
+    from hil.scenarios import Scenario
 
 # Table 2.1's rows (our key, the thesis's label), then rows of ours that it does not have
 ROWS = [("events", "#Events/transmissions"), ("stabilization_error", "Stabilization error"),
@@ -15,7 +19,7 @@ OURS = [("usage_sensor_pct", "usage, sensor-to-controller [%]"),
         ("projection_steps", "projection active [steps]"), ("diverged_at_s", "diverged at [s]")]
 
 
-def table(bench: Benchmark, figures: list[dict]) -> str:
+def table(bench: Scenario, figures: list[dict]) -> str:
     """The runs as columns and the figures as rows, as Table 2.1 is laid out; the thesis's
     figure under ours where it has one."""
     head = [["", *(f["label"] for f in figures)], ["", *(f"{f['scheme']}, {f['mode']}" for f in figures)]]

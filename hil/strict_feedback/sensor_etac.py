@@ -29,20 +29,23 @@ sensor's transmissions. Norms of C1 and C2 are spectral norms, those of Phi and 
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from typing import Literal, get_args
 
 import numpy as np
 
 from hil.control.regularisation import TriggerForm, TriggerRule
 from hil.strict_feedback.loop import Decision
 
-BOUNDS = ("product", "printed")
+Bound = Literal["product", "printed"]
+BOUNDS: tuple[str, ...] = get_args(Bound)
 
 
 def _norm(m: np.ndarray) -> float:
     """The Euclidean norm of a vector, the Frobenius norm of a matrix (a bound on its spectral norm)."""
-    return float(np.sqrt(np.sum(m * m)))
+    return math.sqrt(float(np.vdot(m, m)))
 
 
 def errors(x: np.ndarray, x_et: np.ndarray, C1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -127,7 +130,7 @@ class SensorTrigger:
         yet, an event), in the trigger's form: J is taken at the state the rule decides on (its
         short mean with an automatic margin), the error is that state minus x_et (the state the
         controller holds); the caller calls ``rule.sent()`` on every event."""
-        xs = np.array(self.rule.take(x))
+        xs: np.ndarray = np.array(self.rule.take(x))
         if x_et is None:
             return True, np.inf
         J = self.J(xs, x_et, phi, estimates)
@@ -199,17 +202,20 @@ class SensorSideETAC:
         x = np.asarray(x, dtype=float)
         held = self.x_et
         u = self._law(held) if held is not None else None
-        fire, J = self.trigger.decide(x, held, self.phi, (self.theta_hat, self.G_hat, u) if held is not None else None)
+        fire, J = self.trigger.decide(x, held, self.phi, (self.theta_hat, self.G_hat, u) if u is not None else None)
         event = fire or self.time_triggered
         if event:
             self.trigger.rule.sent()
             self.x_et = x
             u = self._law(x)
-        z2 = errors(self.x_et, self.x_et, self.trigger.C1)[1]
-        theta_dot = self._gamma1 * (self.phi(self.x_et) @ z2)
+        x_et = self.x_et
+        assert x_et is not None and u is not None, "the first sample is an event"
+        z2 = errors(x_et, x_et, self.trigger.C1)[1]
+        theta_dot = self._gamma1 * (self.phi(x_et) @ z2)
         g_dot = self._mask * (self._gamma2[:, None] * np.outer(z2, u))
         if self.trace is not None:
-            self.trace.append(SensorSample(held, self.theta_hat.copy(), self.G_hat.copy(), u, theta_dot, g_dot, J, event))
+            self.trace.append(SensorSample(held, self.theta_hat.copy(), self.G_hat.copy(), u, theta_dot, g_dot, J,
+                                           event))
         self._adapt(theta_dot, g_dot)
         return Decision(tuple(u), event, True)
 

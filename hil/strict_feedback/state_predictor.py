@@ -30,8 +30,9 @@ transmission. Departures: docs/errata.md, chapter 3.
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -41,7 +42,8 @@ from hil.strict_feedback.loop import Decision
 from hil.strict_feedback.plants import MimoModel
 from hil.strict_feedback.sensor_etac import SensorTrigger, law
 
-CORRECTIONS = ("exponential", "literal")
+Correction = Literal["exponential", "literal"]
+CORRECTIONS: tuple[str, ...] = get_args(Correction)
 
 
 @dataclass

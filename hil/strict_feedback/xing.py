@@ -73,13 +73,16 @@ class XingScheme:
 
     def command(self, z: float, alpha: float, fixed: bool) -> float:
         """w: the law of the fixed or relative threshold."""
+        m_bar, m1_bar = self.m_bar, self.m1_bar
+        assert m_bar is not None and m1_bar is not None, "__post_init__ gives the bounds"
         if fixed:
-            return alpha - self.m_bar * math.tanh(z * self.m_bar / self.eps)
+            return alpha - m_bar * math.tanh(z * m_bar / self.eps)
         return -(1.0 + self.delta) * (alpha * math.tanh(z * alpha / self.eps)
-                                      + self.m1_bar * math.tanh(z * self.m1_bar / self.eps))
+                                      + m1_bar * math.tanh(z * m1_bar / self.eps))
 
     def crossed(self, w: float, fixed: bool) -> bool:
         """The threshold (1.1) or (1.2) is reached by the held error |w - u|."""
+        assert self.u is not None, "a command is held"
         e = abs(w - self.u)
         return e >= self.m if fixed else e >= self.delta * abs(self.u) + self.m1
 
@@ -90,6 +93,7 @@ class XingScheme:
         event = self.u is None or self.crossed(w, fixed)
         if event:
             self.u = w
+        assert self.u is not None, "the first sample is an event"
         if self.trace is not None:
             self.trace.append((z2, alpha, self.u))
         self.backstepping.advance(theta_dot)

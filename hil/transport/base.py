@@ -69,7 +69,10 @@ class PhasedChannel:
 
 
 class Transport(Protocol):
-    """What an agent needs from the network."""
+    """What an agent needs from the network: publish, poll, and each received key's emulation
+    (``channels``: its PhasedChannel, the same in memory and over Zenoh)."""
+
+    channels: dict[str, PhasedChannel]
 
     def publish(self, key: str, msg: Any, t: float) -> None:
         """Send ``msg`` under ``key`` at time t [s]."""

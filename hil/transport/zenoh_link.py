@@ -13,11 +13,13 @@ queued, and never go through netem.
 
 from __future__ import annotations
 
+import itertools
 import logging
 import threading
 import time
 from collections import Counter, deque
-from typing import Any, Callable
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import zenoh
 
@@ -46,11 +48,12 @@ class ZenohTransport:
     """
 
     def __init__(self, session: zenoh.Session, run: int, publish: list[str],
-                 channels: dict[str, tuple[type, Channel]], ticks: list[str] = (),
-                 clock: Callable[[], float] | None = None, timed: list[str] = (), beats: list[str] = ()):
+                 channels: dict[str, tuple[type[messages.Message], Channel]], ticks: Sequence[str] = (),
+                 clock: Callable[[], float] | None = None, timed: Sequence[str] = (), beats: Sequence[str] = ()):
         self.run = run
         self.clock = clock
-        self.channels = {key: (kind, PhasedChannel(channel)) for key, (kind, channel) in channels.items()}
+        self.channels = {key: PhasedChannel(channel) for key, (_, channel) in channels.items()}
+        self._kinds = {key: kind for key, (kind, _) in channels.items()}
         self.beats: Counter = Counter()  # valid heartbeats received, per key
         self.last_valid: dict[str, float] = {}  # per key: arrival [s] of the last valid message (real time)
         self._beat_keys = set(beats)
@@ -86,17 +89,17 @@ class ZenohTransport:
     def poll(self, key: str, now: float) -> list:
         """Messages under ``key`` due at or before ``now`` [s], by sequence number."""
         self._take(key)
-        return self.channels[key][1].due(now)
+        return self.channels[key].due(now)
 
     def next_delivery(self, key: str) -> float | None:
         """The earliest pending delivery time [s] of ``key``'s valid messages."""
         self._take(key)
-        return self.channels[key][1].next_delivery()
+        return self.channels[key].next_delivery()
 
     def peek(self, key: str) -> tuple | None:
         """(time to send, message, arrival) of ``key``'s earliest pending valid message, or None."""
         self._take(key)
-        return self.channels[key][1].peek()
+        return self.channels[key].peek()
 
     def wait(self, timeout: float) -> None:
         """Take what has arrived; if nothing had, block until a payload arrives or ``timeout`` [s]."""
@@ -149,7 +152,7 @@ class ZenohTransport:
     def phase_drops(self, key: str) -> list[Counter]:
         """Dropped payloads of ``key`` in each phase (between marks), by reason."""
         marks = [m[key] for m in self._marks] + [Counter(self.dropped[key])]
-        return [later - earlier for earlier, later in zip(marks, marks[1:])]
+        return [later - earlier for earlier, later in itertools.pairwise(marks)]
 
     def close(self) -> None:
         for sub in self._subscribers:
@@ -179,7 +182,7 @@ class ZenohTransport:
             if key in self._beat_keys:
                 self._beat(key, data, arrival)
                 continue
-            kind, channel = self.channels.get(key, (TickMsg, None))
+            kind, channel = self._kinds.get(key, TickMsg), self.channels.get(key)
             msg, reason = messages.decode(data, kind, self.run)
             if reason is None and self._seen(key, channel, msg.seq):
                 reason = "duplicate sequence number"
@@ -193,7 +196,7 @@ class ZenohTransport:
                 self._accept(key, msg, arrival)
 
     def _beat(self, key: str, data: bytes, arrival: float | None) -> None:
-        msg, reason = messages.decode(data, HeartbeatMsg, self.run)
+        _, reason = messages.decode(data, HeartbeatMsg, self.run)
         if reason:
             self._drop(key, reason)
         else:

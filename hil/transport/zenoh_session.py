@@ -12,12 +12,16 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import threading
 import time
+from typing import Any
 
 import msgpack
 import zenoh
+from pydantic import BaseModel
 
-from hil.protocol.descriptor import ConfigError
+from hil.errors import ConfigError
+from hil.protocol import control
 
 DEFAULT_PORT = 7447
 
@@ -84,31 +88,44 @@ class Presence:
 
     def __init__(self, session: zenoh.Session, key_expr: str):
         self.up: set[str] = set()
+        self._changed = threading.Condition()
         self._sub = session.liveliness().declare_subscriber(key_expr, self._on_change, history=True)
 
     def _on_change(self, sample: zenoh.Sample) -> None:
-        if sample.kind == zenoh.SampleKind.PUT:
-            self.up.add(str(sample.key_expr))
-        else:
-            self.up.discard(str(sample.key_expr))
+        with self._changed:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self.up.add(str(sample.key_expr))
+            else:
+                self.up.discard(str(sample.key_expr))
+            self._changed.notify_all()
+
+    def wait(self, timeout: float) -> bool:
+        """Until a token is up (True), or ``timeout`` [s] has passed (False)."""
+        with self._changed:
+            return self._changed.wait_for(lambda: bool(self.up), timeout=timeout)
 
     def undeclare(self) -> None:
         self._sub.undeclare()
 
 
-def answers(session: zenoh.Session, key: str, payload: dict | None = None, timeout: float = 2.0) -> list[dict]:
-    """The msgpack maps that the queryables under ``key`` answer to a query (with ``payload``,
-    packed), within ``timeout`` [s]; error replies and anything else are left out."""
-    extra = {} if payload is None else {"payload": msgpack.packb(payload)}
+def answers(session: zenoh.Session, key: str, request: BaseModel | None = None, timeout: float = 2.0,
+            kind: Any = dict) -> list:
+    """The answers of the queryables under ``key`` to a query (with ``request``, a control-plane
+    message, hil.protocol.control) within ``timeout`` [s], each a valid ``kind`` (a model, or
+    ``dict`` for any msgpack map); error replies and anything else are left out."""
+    payload = None if request is None else control.pack(request)  # None: a query without one
     out = []
-    for reply in session.get(key, timeout=timeout, **extra):
+    for reply in session.get(key, timeout=timeout, payload=payload):
         if reply.ok is None:
             continue
-        try:
-            answer = msgpack.unpackb(reply.ok.payload.to_bytes(), raw=False)
-        except Exception:
-            continue
-        if isinstance(answer, dict):
+        if kind is dict:
+            try:
+                answer = msgpack.unpackb(reply.ok.payload.to_bytes(), raw=False)
+            except Exception:
+                continue
+        else:
+            answer, _ = control.unpack(reply.ok.payload.to_bytes(), kind)
+        if isinstance(answer, dict) or (kind is not dict and answer is not None):
             out.append(answer)
     return out
 

@@ -11,8 +11,9 @@ Reference: arcos-protocol.md sections 2, 4 and 9.
 
 from __future__ import annotations
 
-import logging
+import contextlib
 import fcntl
+import logging
 import math
 import select
 import socket
@@ -21,9 +22,9 @@ import termios
 import threading
 import time
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
-from typing import Sequence
 from urllib.parse import parse_qs, urlsplit
 
 import serial
@@ -64,7 +65,7 @@ class ArcosUrl:
     baud: int = 9600
 
     @classmethod
-    def parse(cls, text: str) -> "ArcosUrl":
+    def parse(cls, text: str) -> ArcosUrl:
         parts = urlsplit(text)
         query = parse_qs(parts.query, keep_blank_values=True)
         if parts.scheme == "arcos+tcp":
@@ -89,7 +90,7 @@ class ArcosUrl:
             return f"arcos+tcp://{self.host}:{self.port}"
         return f"arcos+serial://{self.device}?baud={self.baud}"
 
-    def open(self) -> "serial.SerialBase | TcpLink":
+    def open(self) -> serial.SerialBase | TcpLink:
         """The open link: a serial port (raw 8N1, non-blocking reads) or a TCP connection."""
         try:
             if self.scheme == "tcp":
@@ -172,7 +173,7 @@ class ArcosAdapter(RobotAdapter):
 
     realtime = True
 
-    def __init__(self, link: "serial.SerialBase | TcpLink", url: ArcosUrl):
+    def __init__(self, link: serial.SerialBase | TcpLink, url: ArcosUrl):
         self.link, self.url = link, url
         self.rx = Receiver()
         self.counts: Counter = Counter()
@@ -181,7 +182,7 @@ class ArcosAdapter(RobotAdapter):
         self._accelerations: tuple[float, ...] | None = None  # what the robot has (None: unknown)
         self.sip_cycle = 0.1  # [s] until CONFIG says otherwise
         self.watchdog = 2.0  # [s]
-        self._limits = FALLBACK_LIMITS  # [mm/s], [deg/s]
+        self._limits: tuple[int, ...] = FALLBACK_LIMITS  # [mm/s], [deg/s]
         self._pending: list[Packet] = []
         self._write_lock = threading.Lock()
         self._odometry = Odometry()
@@ -190,12 +191,12 @@ class ArcosAdapter(RobotAdapter):
         self._held = (0, 0)  # VEL [mm/s], RVEL [deg/s]
         self._last_sent = self._last_read = time.monotonic()
         self._lost: str | None = None
-        self._battery = None
+        self._battery: float | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="arcos", daemon=True)
 
     @classmethod
-    def connect(cls, url: ArcosUrl) -> "ArcosAdapter":
+    def connect(cls, url: ArcosUrl) -> ArcosAdapter:
         """Open the link, connect as ARIA does, enable the motors; raises ArcosError."""
         adapter = cls(url.open(), url)
         try:
@@ -270,12 +271,13 @@ class ArcosAdapter(RobotAdapter):
 
     def _close_at_every_baud(self) -> None:
         """A robot left at another baud rate is closed at each (ARIA does this on serial links)."""
-        baud = self.link.baudrate
+        port = self._serial_port()
+        baud = port.baudrate
         for other in (9600, 38400, 115200, 19200, 57600):
-            self.link.baudrate = other
+            port.baudrate = other
             self._send(P.command(P.CLOSE, 1))
-            self.link.flush()
-        self.link.baudrate = baud
+            port.flush()
+        port.baudrate = baud
 
     def _configure(self) -> None:
         """OPEN, then CONFIG (re-asked every 0.2 s, for at most 1 s): limits, SIP cycle, watchdog."""
@@ -295,14 +297,15 @@ class ArcosAdapter(RobotAdapter):
     def _switch_baud(self) -> None:
         """ARIA's switch to 38400 baud: only if CONFIG's AutoBaud is 2 (section 2.2, step 5). Only a
         packet that arrives after the switch counts as the robot's answer."""
-        old = self.link.baudrate
-        if not (self.config and self.config["auto_baud"] == 2 and SWITCH_BAUD > old):
+        port = self._serial_port()
+        old = port.baudrate
+        if not (self.config and self.config["auto_baud"] == 2 and old < SWITCH_BAUD):
             return
         self._flush()
         self._send(P.command(P.HOSTBAUD, P.HOSTBAUD_CODES[SWITCH_BAUD]))
-        self.link.flush()
+        port.flush()
         time.sleep(0.01)
-        self.link.baudrate = SWITCH_BAUD
+        port.baudrate = SWITCH_BAUD
         time.sleep(0.01)
         self._flush()
         deadline = time.monotonic() + 0.9
@@ -314,8 +317,13 @@ class ArcosAdapter(RobotAdapter):
                 log.info("%s: switched to %d baud", self.url, SWITCH_BAUD)
                 return
         log.warning("%s: no answer at %d baud, back to %d", self.url, SWITCH_BAUD, old)
-        self.link.baudrate = old
+        port.baudrate = old
         self._flush()
+
+    def _serial_port(self) -> serial.SerialBase:
+        """The link as the serial port it is where baud rates are set (never a TCP link)."""
+        assert not isinstance(self.link, TcpLink), "a TCP link has no baud rate"
+        return self.link
 
     def _await_sip(self) -> None:
         deadline = time.monotonic() + max(2.0, 5 * self.sip_cycle)
@@ -328,10 +336,8 @@ class ArcosAdapter(RobotAdapter):
 
     def _abandon(self) -> None:
         """A connection attempt failed: leave the robot closed, motors off, if it can still hear."""
-        try:
+        with contextlib.suppress(RobotLost):
             self._send(P.command(P.ENABLE, 0) + P.command(P.CLOSE, 1))
-        except RobotLost:
-            pass
         self.link.close()
 
     # -- the link -----------------------------------------------------------------------------
@@ -396,6 +402,7 @@ class ArcosAdapter(RobotAdapter):
             self._lost = self._lost or f"link failed: {exc}"
 
     def _silence(self, now: float) -> str | None:
+        assert self._reading is not None, "the reader starts after the first SIP"
         age = now - self._reading.arrival
         return f"no SIP for {age:.1f} s" if age > max(1.0, 10 * self.sip_cycle) else None
 
@@ -437,7 +444,7 @@ class ArcosAdapter(RobotAdapter):
         self._reading = Reading((odo.x, odo.y, odo.th), v, w, now)
 
     # -- the adapter interface ----------------------------------------------------------------
-    def for_run(self, desc) -> "ArcosAdapter":
+    def for_run(self, desc) -> ArcosAdapter:
         """This robot, placed at the run's initial pose, with the run's accelerations if it names
         them (``sensing = "arcos"``); ConfigError if it cannot run ``desc``."""
         kind = desc.model().kind
@@ -461,6 +468,7 @@ class ArcosAdapter(RobotAdapter):
     def reset(self, pose: Sequence[float]) -> None:
         """Take the robot's present pose as ``pose`` (x [m], y [m], theta [rad]); the robot does not move."""
         self._check()
+        assert self._reading is not None, "_check: a SIP has come"
         self._origin = (tuple(float(p) for p in pose), self._reading.odometry)
 
     def read(self) -> tuple[Vec, Vec]:
@@ -472,6 +480,7 @@ class ArcosAdapter(RobotAdapter):
         self._check()
         self._last_read = time.monotonic()
         reading = self._reading
+        assert reading is not None, "_check: a SIP has come"
         (x, y, th), ((px, py, pth), (ox, oy, oth)) = reading.odometry, self._origin
         rot = pth - oth * P.ANGLE_CONV
         dx, dy = (x - ox) * P.DIST_CONV, (y - oy) * P.DIST_CONV
@@ -511,7 +520,8 @@ class ArcosAdapter(RobotAdapter):
         [m/s^2], w up, w down [rad/s^2]), sent in mm/s^2 and deg/s^2 (a deceleration as a negative
         argument), each at most 32767."""
         self._check()
-        values = [min(P.INT_MAX, round(a * scale)) for a, scale in zip(accel, (1000.0, 1000.0, *(math.degrees(1.0),) * 2))]
+        scales = (1000.0, 1000.0, *(math.degrees(1.0),) * 2)
+        values = [min(P.INT_MAX, round(a * scale)) for a, scale in zip(accel, scales)]
         with self._write_lock:
             self._write(P.command(P.SETA, values[0]) + P.command(P.SETA, -values[1])
                         + P.command(P.SETRA, values[2]) + P.command(P.SETRA, -values[3]))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import time
 from abc import ABC, abstractmethod
-from typing import Sequence
+from collections.abc import Sequence
 
 Vec = tuple[float, ...]
 
@@ -42,7 +42,7 @@ class RobotAdapter(ABC):
         """Figures of the link to the robot (packets, drops, battery), as plain data; none for a twin."""
         return {}
 
-    def advance(self, dt: float) -> None:
+    def advance(self, dt: float) -> None:  # noqa: B027  (a hook: a real robot's time passes by itself)
         """Let dt [s] of simulated time pass; real robots need nothing."""
 
     def close(self) -> None:
@@ -53,9 +53,9 @@ class RobotAdapter(ABC):
 def check_adapter(adapter: RobotAdapter, dt: float = 0.02) -> None:
     """Raise AssertionError unless ``adapter`` behaves as the robot agent expects.
 
-    Checks: read() (and truth(), where it is known) gives a 3-pose and a 2-velocity of finite floats; limits are positive and
-    finite; the robot responds to a command within the limits; under a zero command its
-    samples stay finite; close() is accepted. A ``realtime`` robot is given wall-clock time.
+    Checks: read() (and truth(), where it is known) gives a 3-pose and a 2-velocity of finite floats;
+    limits are positive and finite; the robot responds to a command within the limits; under a zero
+    command its samples stay finite; close() is accepted. A ``realtime`` robot is given wall-clock time.
     """
     _check_sample(adapter)
     lim = adapter.limits()
@@ -82,9 +82,10 @@ def _let_pass(adapter: RobotAdapter, duration: float, dt: float) -> None:
 
 
 def _check_sample(adapter: RobotAdapter) -> None:
-    for name, sample in (("read", adapter.read()), ("truth", adapter.truth())):
-        if sample is None and name == "truth":
-            continue
-        q, nu = sample
+    samples = [("read", adapter.read())]
+    truth = adapter.truth()
+    if truth is not None:
+        samples.append(("truth", truth))
+    for name, (q, nu) in samples:
         assert len(q) == 3 and len(nu) == 2, f"{name}() gave shapes {len(q)}, {len(nu)}"
         assert all(isinstance(x, float) and math.isfinite(x) for x in (*q, *nu)), f"non-finite {name}() {q} {nu}"

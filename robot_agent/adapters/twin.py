@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 from hil.control.models import RobotModel, rk4
 from hil.control.patrolbot import Ramp, Sensor, quantised_command
@@ -39,7 +39,7 @@ class TwinAdapter(RobotAdapter):
         self.arcos_commands = arcos_commands
 
     @classmethod
-    def for_run(cls, desc) -> "TwinAdapter":
+    def for_run(cls, desc) -> TwinAdapter:
         """The twin a run descriptor describes: its plant, start pose, step, sensing and seed; with
         ``arcos`` sensing a velocity robot also takes its commands and accelerations as ARCOS does."""
         twin = cls(desc.model(), desc.initial_pose, desc.plant_step, desc.sensor(),

@@ -224,7 +224,7 @@ class Sip:
         return Packet(SIP_MOVING if self.moving else SIP_STOPPED, head + tail)
 
     @classmethod
-    def decode(cls, packet: Packet) -> "Sip":
+    def decode(cls, packet: Packet) -> Sip:
         if packet.id not in (SIP_STOPPED, SIP_MOVING):
             raise PacketError(f"packet {packet.id:#04x} is not a SIP")
         r = FieldReader(packet.payload)

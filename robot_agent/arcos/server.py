@@ -3,10 +3,11 @@
 ``ArcosTwin`` is the protocol side of one simulated robot: it answers one client session's
 packets and produces its SIPs, driving the same ``TwinAdapter`` (the velocity-input model of
 section 5.2) the robot agent runs in-process, with the PatrolBot's acceleration profile and the
-SIP's units of ``hil.control.patrolbot`` (the in-process twin's ``arcos`` sensing). ``TwinServer`` serves it on a TCP port, one client
-at a time: a second client gets a REFUSAL packet and is disconnected; a client that closes,
-vanishes or stays silent for ``SESSION_TIMEOUT`` ends its session and the twin waits for the next.
-The robot keeps its pose between sessions.
+SIP's units of ``hil.control.patrolbot`` (the in-process twin's ``arcos`` sensing).
+``TwinServer`` serves it on a TCP port, one client at a time: a second client gets a REFUSAL
+packet and is disconnected; a client that closes, vanishes or stays silent for
+``SESSION_TIMEOUT`` ends its session and the twin waits for the next. The robot keeps its pose
+between sessions.
 """
 
 from __future__ import annotations
@@ -283,9 +284,9 @@ class TwinServer:
         ready, _, _ = select.select(fds, [], [], timeout)
         now = time.monotonic()
         if self.listener is not None and self.listener in ready:
-            self._accept()
+            self._accept(self.listener)
         if self.client is not None and self.client in ready:
-            self._receive(now)
+            self._receive(self.client, now)
         self.twin.advance(now)
         if self.client is not None:
             self._rx.expire(now)
@@ -294,9 +295,9 @@ class TwinServer:
             else:
                 self._send(self.twin.due(now))
 
-    def _accept(self) -> None:
+    def _accept(self, listener: socket.socket) -> None:
         try:
-            conn, addr = self.listener.accept()
+            conn, addr = listener.accept()
         except OSError:  # the client gave up before we took it
             return
         if self.client is not None:
@@ -313,9 +314,9 @@ class TwinServer:
         log.info("client %s:%d connected", *addr[:2])
         self.attach(conn.fileno(), conn.close)
 
-    def _receive(self, now: float) -> None:
+    def _receive(self, client: int, now: float) -> None:
         try:
-            data = os.read(self.client, 4096)
+            data = os.read(client, 4096)
         except OSError:
             data = b""
         if not data:
@@ -331,9 +332,12 @@ class TwinServer:
             self._send(replies)
 
     def _send(self, chunks: list[bytes]) -> None:
+        client = self.client
+        if client is None:
+            return
         try:
             for chunk in chunks:
-                os.write(self.client, chunk)
+                os.write(client, chunk)
         except OSError:
             self._end("client vanished", detach=True)
 

@@ -1,12 +1,12 @@
 from controller_agent.agent import ControllerAgent
-from hil.protocol import keys
 from hil import scenarios
+from hil.protocol import keys
 from hil.protocol.messages import StateMsg
 from hil.transport import InMemoryTransport
 
 
 def _controller(name, overrides, mode):
-    desc = [s.descriptor for s in scenarios.load(name, overrides, mode=mode).runs if s.descriptor.mode == mode][0]
+    desc = next(s for s in scenarios.load(name, overrides, mode=mode).runs if s.mode == mode)
     transport = InMemoryTransport({keys.state("r1"): desc.channel("sc"), keys.cmd("r1"): desc.channel("ca")})
     return ControllerAgent(desc, transport), transport, desc
 

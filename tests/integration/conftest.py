@@ -1,19 +1,26 @@
 """Helpers for tests that start real ``hil`` processes talking over Zenoh on loopback."""
 
+import contextlib
 import json
 import math
 import subprocess
 import sys
 
 import pytest
+import zenoh
 
 from hil import scenarios
-from hil.mobile import sim
 from hil.cli.demo import free_port
+from hil.mobile import sim
+from hil.protocol import keys
+from hil.protocol.control import AgentsAnswer
+from hil.transport.zenoh_session import answers
+from tests.waiting import until
 
 HIL = [sys.executable, "-m", "hil.cli"]
 # keys that only a distributed run has
-DISTRIBUTED_ONLY = {"dropped_ticks", "wall_time_s", "command_age_ms", "sample_lateness_ms", "safety_stops", "heartbeats"}
+DISTRIBUTED_ONLY = {"dropped_ticks", "wall_time_s", "command_age_ms", "sample_lateness_ms", "safety_stops",
+                    "heartbeats"}
 DROPS = {"dropped_commands", "dropped_states"}
 
 
@@ -33,7 +40,7 @@ def endpoint():
 def sim_figures(scenario, mode, overrides=(), zetas=None):
     """What ``hil sim --json`` prints for the same runs (NaN as null)."""
     sc = scenarios.load(scenario, list(overrides), mode=mode, zetas=zetas)
-    return json.loads(json.dumps([sim.run(s.descriptor).figures for s in sc.runs]).replace("NaN", "null"))
+    return json.loads(json.dumps([sim.run(s).figures for s in sc.runs]).replace("NaN", "null"))
 
 
 def assert_same_figures(ours, theirs, tol=1e-9, drops_may_differ=False):
@@ -125,19 +132,39 @@ def single_run(tmp_path, T, mode="ca", name="live"):
     return str(path)
 
 
-def wait_running(robot_id, ep, timeout=15.0):
-    """Wait until both agents of ``robot_id`` report a run in progress; their answers."""
-    import time
+@contextlib.contextmanager
+def session_at(ep):
+    """A Zenoh peer session of the test itself, connected to ``ep``."""
+    conf = zenoh.Config()
+    conf.insert_json5("connect/endpoints", json.dumps([ep]))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    with zenoh.open(conf) as session:
+        yield session
 
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        r = hil("channel", "show", "--id", robot_id, "--connect", ep, "--json", timeout=30)
-        if r.returncode == 0:
-            agents = json.loads(r.stdout)["agents"]
-            if len(agents) == 2 and all(a["state"] in ("running", "halted") for a in agents):
-                return agents
-        time.sleep(0.3)
-    raise AssertionError(f"the pair {robot_id} did not start: {r.stdout} {r.stderr}")
+
+def agents(session, robot_id):
+    """The robot agent's answer to a read (itself and its controllers), or [] if none came."""
+    found = answers(session, keys.channel(robot_id, "robot"), timeout=2.0, kind=AgentsAnswer)
+    return [a.model_dump() for a in found[0].agents] if found else []
+
+
+def wait_up(robot_id, ep, timeout=60.0):
+    """Until the robot agent ``robot_id`` at ``ep`` is up (its liveliness token: its readiness)."""
+    with session_at(ep) as session:
+        until(lambda: [r for r in session.liveliness().get(keys.alive(robot_id, "robot"), timeout=1.0) if r.ok],
+              timeout, f"robot agent {robot_id}")
+
+
+def wait_running(robot_id, ep, timeout=60.0, steps=0):
+    """Until both agents of ``robot_id`` report a run in progress, the robot past step ``steps``;
+    their answers. (The agents may take many seconds to start on a loaded machine.)"""
+    def running(session):
+        found = agents(session, robot_id)
+        ok = len(found) == 2 and all(a["state"] in ("running", "halted") for a in found)
+        return found if ok and all(a.get("step", 0) >= steps for a in found if a["role"] == "robot") else None
+
+    with session_at(ep) as session:
+        return until(lambda: running(session), timeout, f"a run of the pair {robot_id}")
 
 
 def epochs(log: str, marker: str) -> list[float]:

@@ -6,6 +6,7 @@ with NaN, and a message of the wrong length. It prints how many of each it put w
 """
 
 import argparse
+import contextlib
 import json
 import math
 import random
@@ -30,10 +31,8 @@ def main() -> None:
     run = {"id": None}
 
     def learn(sample):
-        try:
+        with contextlib.suppress(Exception):
             run["id"] = msgpack.unpackb(sample.payload.to_bytes(), raw=False)["run"]
-        except Exception:
-            pass
 
     state, cmd = f"hil/{args.id}/state", f"hil/{args.id}/cmd"
     put = {"random bytes": 0, "schema version": 0, "nan": 0, "wrong length": 0}
@@ -42,8 +41,8 @@ def main() -> None:
         end = time.monotonic() + args.duration
         while time.monotonic() < end:
             r = run["id"]
-            bad_state = {"v": 1, "type": "state", "run": r, "seq": 10**6, "t": 0.0, "q": [0.0, 0.0, 0.0], "nu": [0.0, 0.0],
-                         "cmd_seq": -1, "hold": 0.0, "cfg": 1}
+            bad_state = {"v": 1, "type": "state", "run": r, "seq": 10**6, "t": 0.0, "q": [0.0, 0.0, 0.0],
+                         "nu": [0.0, 0.0], "cmd_seq": -1, "hold": 0.0, "cfg": 1}
             bad_cmd = {"v": 1, "type": "cmd", "run": r, "seq": 10**6, "t": 0.0, "u": [0.0, 0.0],
                        "theta_norm": 1.0, "g_norm": 1.0, "alpha1": [0.0, 0.0], "state_seq": -1, "cfg": 1}
             for key, good in ((state, bad_state), (cmd, bad_cmd)):

@@ -5,10 +5,9 @@ import json
 import signal
 import time
 
-
 from hil.cli.demo import free_port
 
-from .conftest import start
+from .conftest import start, wait_running, wait_up
 
 
 def start_twin(stop_all, *args):
@@ -50,7 +49,7 @@ def test_runs_the_robot_cannot_serve_are_refused_and_a_killed_twin_stops_the_rob
     lockstep = agents.run_controller("--scenario", "ch5-lemniscate", "--mode", "ca", "--zeta", "0.8")
     assert lockstep.returncode == 1 and "run it with --clock realtime" in lockstep.stderr
     ctrl = agents.controller("--scenario", "ch5-lemniscate", "--clock", "realtime", "--mode", "tt", "--set", "T=30")
-    time.sleep(4)
+    wait_running(agents.id, agents.endpoint, steps=50)
     twin.send_signal(signal.SIGKILL)
     assert robot.wait(timeout=15) == 1
     assert "lost the robot" in robot.stderr.read()
@@ -66,8 +65,9 @@ def test_a_robot_agent_whose_robot_is_not_there_exits_1_at_once(pair):
 
 def test_a_twin_killed_between_runs_ends_the_idle_robot_agent(stop_all, pair):
     twin, port = start_twin(stop_all)
-    robot = pair("arcos4").robot("--robot", f"arcos+tcp://127.0.0.1:{port}")
-    time.sleep(2)
+    agents = pair("arcos4")
+    robot = agents.robot("--robot", f"arcos+tcp://127.0.0.1:{port}")
+    wait_up(agents.id, agents.endpoint)
     twin.send_signal(signal.SIGKILL)
     assert robot.wait(timeout=10) == 1
     assert "lost the robot between runs" in robot.stderr.read()

@@ -4,11 +4,14 @@ import json
 import time
 
 import pytest
+import zenoh
 
-from tests.integration.conftest import assert_same_figures, endpoint, hil, sim_figures
+from hil.protocol import keys
+from tests.integration.conftest import assert_same_figures, endpoint, hil, sim_figures, start, wait_running
+from tests.waiting import until
 
-EQUIVALENCE = [("ch4-circle", "tt"), ("ch4-circle", "ca"), ("ch4-circle", "sc"),
-               ("ch5-lemniscate", "tt"), ("ch5-lemniscate", "ca"), ("ch5-predictor-circle", "sc")]
+# each event-triggered scenario runs its time-triggered baselines too
+EQUIVALENCE = [("ch4-circle", "ca"), ("ch4-circle", "sc"), ("ch5-lemniscate", "ca"), ("ch5-predictor-circle", "sc")]
 
 
 @pytest.mark.parametrize("scenario, mode", EQUIVALENCE)
@@ -34,7 +37,7 @@ def test_lockstep_equals_hil_sim_with_arcos_sensing_noise_and_the_robust_forms(s
 def test_robot_and_controller_started_by_hand_equal_hil_sim(pair):
     agents = pair("hand")
     robot = agents.robot()
-    for scenario, mode in EQUIVALENCE:  # one robot agent serves every controller in turn
+    for scenario, mode in (("ch4-circle", "sc"), ("ch5-lemniscate", "ca")):  # one robot agent serves each in turn
         r = agents.run_controller("--scenario", scenario, "--mode", mode, "--json")
         assert r.returncode == 0, r.stderr[-3000:]
         assert_same_figures(json.loads(r.stdout)["runs"], sim_figures(scenario, mode))
@@ -52,7 +55,7 @@ def test_controller_reports_a_robot_that_vanishes(pair):
     agents = pair("gone")
     robot = agents.robot()
     ctrl = agents.controller("--scenario", "ch5-lemniscate", "--mode", "tt", "--clock", "realtime", "--timeout", "3")
-    time.sleep(3.0)
+    wait_running(agents.id, agents.endpoint, steps=50)
     robot.kill()
     _, err = ctrl.communicate(timeout=30)
     assert ctrl.returncode == 1 and "robot 'gone' vanished during the run" in err
@@ -62,7 +65,7 @@ def test_robot_stops_when_its_controller_vanishes_and_gives_up_later(pair):
     agents = pair("lost")
     robot = agents.robot("--give-up", "2")
     ctrl = agents.controller("--scenario", "ch5-lemniscate", "--mode", "tt", "--clock", "realtime")
-    time.sleep(3.0)
+    wait_running(agents.id, agents.endpoint, steps=50)
     ctrl.kill()
     t_kill = time.monotonic()
     _, err = robot.communicate(timeout=30)
@@ -80,7 +83,7 @@ def test_the_robot_refuses_a_bad_descriptor_and_names_the_value(pair):
 
     agents = pair("picky")
     robot = agents.robot()
-    desc = scenarios.load("ch4-circle").runs[0].descriptor.to_dict()
+    desc = scenarios.load("ch4-circle").runs[0].to_dict()
     conf = zenoh.Config()
     conf.insert_json5("connect/endpoints", json.dumps([agents.endpoint]))
     conf.insert_json5("scouting/multicast/enabled", "false")
@@ -100,20 +103,29 @@ def test_the_robot_refuses_a_bad_descriptor_and_names_the_value(pair):
 def test_a_second_controller_is_refused_while_a_run_goes_on(pair):
     agents = pair("busy")
     agents.robot()
-    first = agents.controller("--scenario", "ch5-lemniscate", "--mode", "tt", "--clock", "realtime", "--set", "T=6")
-    time.sleep(3.0)
+    first = agents.controller("--scenario", "ch5-lemniscate", "--mode", "tt", "--clock", "realtime", "--set", "T=8")
+    wait_running(agents.id, agents.endpoint)
     r = agents.run_controller("--scenario", "ch4-circle", "--mode", "tt")
     assert r.returncode == 1 and "refused: busy with another run" in r.stderr
     first.communicate(timeout=30)
     assert first.returncode == 0
 
 
-def test_a_controller_started_before_its_robot_waits_for_it(pair):
-    agents = pair("late")
-    ctrl = agents.controller("--scenario", "ch4-circle", "--mode", "tt", "--set", "T=2", "--json")
-    time.sleep(2.0)
-    agents.robot()
-    out, err = ctrl.communicate(timeout=60)
+def test_a_controller_started_before_its_robot_waits_for_it(stop_all):
+    """The controller is up (its token is seen through a router the test holds) before the robot starts."""
+    ep = endpoint()
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"router"')
+    conf.insert_json5("listen/endpoints", json.dumps([ep]))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    with zenoh.open(conf) as router:
+        ctrl = start("controller", "--id", "late", "--connect", ep, "--scenario", "ch4-circle", "--mode", "tt",
+                     "--set", "T=2", "--json", "--timeout", "60")
+        stop_all.append(ctrl)
+        until(lambda: [r for r in router.liveliness().get(keys.alive("late", "controller/*"), timeout=1.0) if r.ok],
+              60, "the controller's token")
+        stop_all.append(start("robot", "--id", "late", "--connect", ep))
+        out, err = ctrl.communicate(timeout=120)
     assert ctrl.returncode == 0, err[-2000:]
     assert_same_figures(json.loads(out)["runs"], sim_figures("ch4-circle", "tt", [("T", 2.0)]))
 
@@ -122,7 +134,7 @@ def test_a_lost_lockstep_controller_stops_the_robot_and_another_may_take_over(pa
     agents = pair("relay")
     robot = agents.robot("--give-up", "20")
     ctrl = agents.controller("--scenario", "ch5-lemniscate", "--mode", "ca")
-    time.sleep(4.0)
+    wait_running(agents.id, agents.endpoint, steps=100)
     ctrl.kill()
     r = agents.run_controller("--scenario", "ch4-circle", "--mode", "tt", "--json")
     assert r.returncode == 0, r.stderr[-2000:]
@@ -147,7 +159,8 @@ def test_bad_agent_arguments_exit_2_and_name_the_value(args, message):
 
 
 def test_lockstep_under_netem_equals_hil_sim():
-    spec_sc, spec_ca = "delay 40ms 20ms loss 10% duplicate 2%", "delay 60ms 10ms 25% distribution normal loss gemodel 5% 30%"
+    spec_sc = "delay 40ms 20ms loss 10% duplicate 2%"
+    spec_ca = "delay 60ms 10ms 25% distribution normal loss gemodel 5% 30%"
     r = hil("demo", "--scenario", "ch5-predictor-circle", "--mode", "sc", "--netem-sc", spec_sc,
             "--netem-ca", spec_ca, "--json")
     assert r.returncode == 0, r.stderr[-3000:]

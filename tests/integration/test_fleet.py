@@ -2,18 +2,18 @@
 figures of hil sim; so do they under 10 % loss on every link; a malformed state is dropped."""
 
 import json
-import time
 
 import msgpack
 import pytest
 import zenoh
 
-from hil.protocol import keys
 from hil import scenarios
-from hil.consensus import process, scenario
 from hil.cli.demo import free_port
+from hil.consensus import process
+from hil.protocol import keys
 from hil.protocol.messages import AgentStateMsg, encode
 from tests.integration.conftest import hil
+from tests.waiting import until
 
 
 def _figures(*args):
@@ -55,8 +55,7 @@ def session():
 
 
 def _short_run():
-    origin, data = scenarios.read("ch6-consensus")
-    return scenario.load(origin, data, [("T", 0.1)]).runs[0]
+    return scenarios.load("ch6-consensus", [("T", 0.1)]).runs[0]
 
 
 def test_a_malformed_state_is_dropped_and_counted_and_never_reaches_a_follower(session):
@@ -67,9 +66,7 @@ def test_a_malformed_state_is_dropped_and_counted_and_never_reaches_a_follower(s
                  encode(AgentStateMsg(0, (0.0, 0.0, float("nan")), (0.0,) * 3, (0.0,) * 3), tag),
                  encode(AgentStateMsg(0, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3), process.run_tag(run, 1))):
         session.put(key, junk)
-    deadline = time.monotonic() + 5.0
-    while sum(host.dropped.values()) < 4 and time.monotonic() < deadline:
-        time.sleep(0.01)
+    until(lambda: sum(host.dropped.values()) >= 4, 10, "the four drops")
     assert host.dropped == {"not msgpack": 1, "missing or extra field": 1, "non-finite number": 1,
                             "other run": 1}
     assert host._inbox == {"leader": {}}  # nothing reached f1

@@ -8,8 +8,10 @@ import zenoh
 
 from hil.cli import console
 from hil.protocol import keys
+from hil.protocol.control import Answer, ChangeRequest
 from hil.transport.zenoh_session import answers
-from tests.integration.conftest import epochs, hil, single_run, wait_running
+from tests.integration.conftest import agents, epochs, hil, session_at, single_run, wait_running
+from tests.waiting import until
 
 T = 34.0
 SAFETY = 0.5  # [s] the robot agent's default safety timeout
@@ -32,10 +34,10 @@ def _expired_change(pair):
     conf.insert_json5("scouting/multicast/enabled", "false")
     with zenoh.open(conf) as session:
         robot, *_ = console.read(session, pair.id)
-        request = {"op": "set", "from": robot["version"], "changes": {"zeta": 0.7}, "expires": robot["now"] - 0.001}
-        (answer,) = answers(session, keys.channel(pair.id, "robot"), request)
-    assert not answer["ok"]
-    return answer["error"]
+        request = ChangeRequest(from_version=robot["version"], changes={"zeta": 0.7}, expires=robot["now"] - 0.001)
+        (answer,) = answers(session, keys.channel(pair.id, "robot"), request, kind=Answer)
+    assert not answer.ok
+    return answer.error
 
 
 def _in_force(pair, version, since=None):
@@ -47,6 +49,16 @@ def _in_force(pair, version, since=None):
     if since is not None:
         assert agents["robot"]["since_step"] == since
     return agents
+
+
+def _settled(pair, version):
+    """Until both agents run ``version`` with no change pending (a frozen agent, resumed, catches up)."""
+    def settled(session):
+        found = agents(session, pair.id)
+        return len(found) == 2 and all(a.get("version") == version and a.get("pending") is None for a in found)
+
+    with session_at(pair.endpoint) as session:
+        until(lambda: settled(session), 60, f"version {version} in force on both agents")
 
 
 def test_switches_take_effect_at_one_step_on_both_agents_and_come_per_phase(pair, tmp_path):
@@ -62,7 +74,7 @@ def test_switches_take_effect_at_one_step_on_both_agents_and_come_per_phase(pair
         assert result["version"] == version
         agents = _in_force(p, version, result["step"])
         steps.append(result["step"])
-        time.sleep(1.0)
+        wait_running(p.id, p.endpoint, steps=result["step"] + 25)  # half a second of the new phase
     assert agents["robot"]["config"]["mode"] == agents["controller"]["config"]["mode"] == "sc"
     r = hil("status", "--json", "--connect", p.endpoint)  # peers: the robot agent answers for both
     listed = [a for a in json.loads(r.stdout)["agents"] if a["id"] == p.id]
@@ -86,7 +98,7 @@ def test_switches_take_effect_at_one_step_on_both_agents_and_come_per_phase(pair
     finally:
         ctrl.send_signal(signal.SIGCONT)
     assert r.returncode == 1 and "failed" in r.stderr, r.stderr
-    time.sleep(1.5)
+    _settled(p, 4)
     _in_force(p, 4, steps[-1])
 
     # ... and so does one while the robot agent is frozen
@@ -96,7 +108,7 @@ def test_switches_take_effect_at_one_step_on_both_agents_and_come_per_phase(pair
     finally:
         robot.send_signal(signal.SIGCONT)
     assert r.returncode == 1, r.stderr
-    time.sleep(1.0)
+    _settled(p, 4)
     _in_force(p, 4, steps[-1])
 
     # a change that reaches the robot agent after it expired (on the robot's clock) is refused
@@ -158,7 +170,7 @@ def test_a_lockstep_run_switched_live_gives_the_simulator_s_figures_for_the_same
         changes[json.loads(r.stdout)["step"]] = change
     out, err = ctrl.communicate(timeout=120)
     assert ctrl.returncode == 0, err[-3000:]
-    desc = scenarios.load(path, [("clock", "lockstep")]).runs[0].descriptor
+    desc = scenarios.load(path, [("clock", "lockstep")]).runs[0]
     expected = json.loads(json.dumps(sim.run(desc, changes).figures).replace("NaN", "null"))
     runs = json.loads(out)["runs"]
     assert len(runs[0]["phases"]) == 3

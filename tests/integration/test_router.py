@@ -23,7 +23,7 @@ def test_agents_run_through_a_router_and_status_lists_both(stop_all, tmp_path):
         assert a["state"] == "running" and a["version"] == 1 and a["clock"] == "realtime", a
     r = hil("status", "--connect", ep)
     assert r.returncode == 0 and "via" in r.stdout and "controller" in r.stdout, r.stdout
-    out, err = ctrl.communicate(timeout=60)
+    _out, err = ctrl.communicate(timeout=60)
     assert ctrl.returncode == 0, err[-2000:]
 
     r = hil("controller", "--id", "via", "--scenario", "ch4-circle", "--mode", "ca", "--json", *client)

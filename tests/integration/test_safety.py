@@ -6,24 +6,26 @@ import signal
 import time
 
 import msgpack
+import pytest
 import zenoh
 
 from tests.integration.conftest import epochs, hil, single_run, wait_running
+from tests.waiting import until
+
+pytestmark = pytest.mark.serial  # stop latencies on the wall clock
 
 
 def test_a_killed_controller_gets_the_robot_stopped_within_half_a_second(pair, tmp_path):
     p = pair("kill")
     robot = p.robot("--give-up", "60")
     ctrl = p.controller("--scenario", single_run(tmp_path, 30.0))
-    wait_running(p.id, p.endpoint)
-    time.sleep(1.0)
+    wait_running(p.id, p.endpoint, steps=50)
     killed = time.time()
     ctrl.send_signal(signal.SIGKILL)
-    time.sleep(1.0)
-    assert robot.poll() is None  # it stays up for the give-up timeout
-    # a fresh controller is served
+    # the robot agent stays up for the give-up timeout, and serves a fresh controller
     r = p.run_controller("--scenario", "ch4-circle", "--mode", "ca", "--set", "T=2", "--json")
     assert r.returncode == 0, r.stderr[-2000:]
+    assert robot.poll() is None
     robot.terminate()
     log = robot.communicate(timeout=20)[1]
     stopped = [e for e in epochs(log, "zero velocity commanded") if e > killed]
@@ -66,16 +68,13 @@ def test_an_invalid_command_halts_the_robot_until_a_fresh_valid_one(pair, tmp_pa
     with zenoh.open(conf) as session:
         seen = []
         sub = session.declare_subscriber(f"hil/{p.id}/cmd", lambda s: seen.append(s.payload.to_bytes()))
-        deadline = time.monotonic() + 5
-        while not seen and time.monotonic() < deadline:
-            time.sleep(0.05)
+        until(lambda: seen, 30, "a command of the run")
         run = msgpack.unpackb(seen[0], raw=False)["run"]
         bad = {"v": 1, "type": "cmd", "run": run, "seq": 10**6, "t": 0.0, "u": [math.nan, 0.0], "theta_norm": 1.0,
                "g_norm": 1.0, "alpha1": [0.0, 0.0], "state_seq": -1, "cfg": 1}
         session.put(f"hil/{p.id}/cmd", msgpack.packb(bad))
-        time.sleep(0.5)
+        out, err = ctrl.communicate(timeout=60)  # the session stays up until the run is over
         sub.undeclare()
-    out, err = ctrl.communicate(timeout=30)
     assert ctrl.returncode == 0, err[-2000:]
     (fig,) = json.loads(out)["runs"]
     (stop,) = fig["safety_stops"]

@@ -10,6 +10,7 @@ import time
 import pytest
 
 from tests.integration.conftest import assert_same_figures, epochs, sim_figures, single_run
+from tests.waiting import until
 
 HIL = [sys.executable, "-m", "hil.cli"]
 PORT = 7447
@@ -48,6 +49,15 @@ class Hosts:
                                 stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
 
 
+def _running(hosts, robot_id):
+    """Both agents report a run in progress, asked from the controller's host."""
+    show = hosts.start(hosts.b, "channel", "show", "--id", robot_id, "--connect", f"tcp/{hosts.addr_a}:{PORT}",
+                       "--json", *NO_SHM)
+    out, _ = show.communicate(timeout=60)
+    found = json.loads(out)["agents"] if show.returncode == 0 else []
+    return len(found) == 2 and all(a["state"] in ("running", "halted") and a.get("step", 0) > 50 for a in found)
+
+
 @pytest.fixture
 def hosts(stop_all):
     if os.geteuid() != 0:
@@ -79,6 +89,7 @@ def test_lockstep_across_two_hosts_gives_the_simulator_figures(hosts, stop_all):
     assert_same_figures(json.loads(out)["runs"], sim_figures("ch5-lemniscate", "ca", zetas=[0.8]))
 
 
+@pytest.mark.serial
 def test_cutting_the_link_stops_the_robot_within_the_lease(hosts, stop_all, tmp_path):
     lease = 1.0  # [s]; the safety timeout is longer, so the lease is what stops the robot
     zenoh = ["--cfg", f"transport/link/tx/lease:{int(lease * 1000)}", *NO_SHM]
@@ -88,7 +99,7 @@ def test_cutting_the_link_stops_the_robot_within_the_lease(hosts, stop_all, tmp_
     ctrl = hosts.start(hosts.b, "controller", "--id", "R", "--scenario", single_run(tmp_path, 30.0),
                        "--connect", f"tcp/{hosts.addr_a}:{PORT}", *zenoh)
     stop_all.append(ctrl)
-    time.sleep(5.0)
+    until(lambda: _running(hosts, "R") or ctrl.poll() is not None, 90, "the run over the veth")
     assert ctrl.poll() is None, ctrl.communicate()[1][-2000:]
     cut = time.time()
     hosts.cut()

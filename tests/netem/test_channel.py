@@ -94,7 +94,7 @@ def test_normal_jitter_mean_and_std():
 
 
 def test_uniform_jitter_stays_within_its_bounds_and_reorders():
-    out, ch = _run("delay 30ms 15ms", 20000)
+    _out, ch = _run("delay 30ms 15ms", 20000)
     d = np.array(ch.delays)
     assert d.min() >= 0.015 - 1e-12 and d.max() <= 0.045 + 1e-12
     assert d.std() == pytest.approx(0.015 / math.sqrt(3), rel=0.03)

@@ -5,23 +5,26 @@ import statistics
 import pytest
 
 from hil import scenarios
-from hil.mobile import sim
 from hil.cli import main
+from hil.mobile import sim
 
 
 def _figures(name, overrides=(), mode=None, zetas=None):
-    return [sim.run(s.descriptor).figures for s in scenarios.load(name, list(overrides), mode=mode, zetas=zetas).runs]
+    return [sim.run(s).figures for s in scenarios.load(name, list(overrides), mode=mode, zetas=zetas).runs]
 
 
-def test_a_netem_delay_is_the_constant_delay(capsys):
+def test_a_netem_spec_given_replaces_the_scenario_s_delay_shorthand(capsys):
+    """ch5-lemniscate has delay_ca = 0.1; --netem-ca gives the direction's whole impairment."""
     import json
 
-    assert main(["sim", "ch5-lemniscate", "--json"]) == 0
-    constant = json.loads(capsys.readouterr().out)["runs"]
-    assert main(["sim", "ch5-lemniscate", "--netem-ca", "delay 100ms", "--json"]) == 0
-    netem = json.loads(capsys.readouterr().out)["runs"]
-    assert [{**r, "thesis": None} for r in netem] == [{**r, "thesis": None} for r in constant]
-    assert len(netem) == 4 and netem[0]["netem"]["ca"]["spec"] == "delay 100ms"
+    assert main(["sim", "ch5-lemniscate", "--netem-ca", "delay 50ms 10ms loss 5%", "--set", "T=10", "--json"]) == 0
+    runs = json.loads(capsys.readouterr().out)["runs"]
+    for run in runs:
+        ca = run["netem"]["ca"]
+        assert run["delay_ca"] == 0.05 and ca["spec"].startswith("delay 50ms 10ms loss")  # nominal: 50 ms
+        assert 40.0 < ca["delay_ms"]["p50"] < 60.0
+    tt = runs[0]["netem"]["ca"]  # 500 commands: 5 % lost
+    assert runs[0]["mode"] == "tt" and 0.02 < tt["dropped"]["loss"] / tt["offered"] < 0.1
 
 
 def test_loss_on_both_channels_is_reported_and_the_loop_stays_bounded():
@@ -39,9 +42,10 @@ def test_the_predictor_with_measured_ages_handles_jitter():
     jitter = [("netem_sc", "delay 100ms 20ms"), ("netem_ca", "delay 100ms 20ms")]  # 0.2 s round trip
     errors = {}
     for age in ("measured", "constant"):
-        errors[age] = [
-            [f for f in _figures("ch5-predictor-circle", jitter + [("predictor_age", age), ("seed", seed)], mode="sc")
-             if f["compensation"] == "predictor"][0]["max_err_second_half"] for seed in range(5)]
+        runs = [_figures("ch5-predictor-circle", [*jitter, ("predictor_age", age), ("seed", seed)], mode="sc")
+                for seed in range(5)]
+        errors[age] = [next(f for f in figures if f["compensation"] == "predictor")["max_err_second_half"]
+                       for figures in runs]
     assert statistics.mean(errors["measured"]) <= 1.05 * statistics.mean(errors["constant"]), errors
 
 
@@ -71,7 +75,7 @@ def test_the_spec_and_its_statistics_are_in_the_json(capsys):
     sc = run["netem"]["sc"]
     assert sc["spec"] == "delay 20ms 5ms duplicate 5%" and sc["offered"] == 200
     assert sc["delivered"] == 200 + sc["duplicated"] - sc["in_flight"]
-    assert 15.0 <= sc["delay_ms"]["min"] and sc["delay_ms"]["max"] <= 25.0
+    assert sc["delay_ms"]["min"] >= 15.0 and sc["delay_ms"]["max"] <= 25.0
     assert run["delay_sc"] == pytest.approx(0.02)
 
 

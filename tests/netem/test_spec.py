@@ -1,7 +1,6 @@
 import pytest
 
-from netem.spec import SpecError
-from netem.spec import Spec, parse
+from netem.spec import Spec, SpecError, parse
 
 
 def test_a_full_spec_as_netem_writes_it():
@@ -22,7 +21,8 @@ def test_netem_defaults():
 
 
 @pytest.mark.parametrize("text", ["delay 100ms 10ms 25% distribution normal loss gemodel 1% 10%",
-                                  "delay 10ms reorder 100% gap 5 duplicate 1%", "rate 1mbit 14 limit 10 seed 3 inorder"])
+                                  "delay 10ms reorder 100% gap 5 duplicate 1%",
+                                  "rate 1mbit 14 limit 10 seed 3 inorder"])
 def test_text_round_trips(text):
     assert parse(parse(text).text()) == parse(text)
 

@@ -1,7 +1,7 @@
 """RobotAgent: the safety halt holds zero velocity until a command computed after it; phases."""
 
-from hil.protocol import keys
 from hil.mobile import sim
+from hil.protocol import keys
 from hil.protocol.descriptor import RunDescriptor
 from hil.protocol.messages import CommandMsg
 from hil.transport import InMemoryTransport

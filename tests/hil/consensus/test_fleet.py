@@ -6,13 +6,12 @@ import dataclasses
 import pytest
 
 from hil import scenarios
-from hil.consensus import fleet, scenario
-from hil.protocol.descriptor import ConfigError
+from hil.consensus import fleet
+from hil.errors import ConfigError
 
 
 def _load(name, **kw):
-    origin, data = scenarios.read(name)
-    return scenario.load(origin, data, **kw)
+    return scenarios.load(name, **kw)
 
 
 def _runs(name, **kw):
@@ -48,7 +47,7 @@ def test_the_compensator_leaves_a_steady_offset_that_the_predictor_variant_remov
     eta = [a["final_error"] for a in consensus[ETA]["agents"]]
     tt = [a["final_error"] for a in consensus["time-triggered"]["agents"]]
     predictor = [a["final_error"] for a in consensus[PREDICTOR]["agents"]]
-    assert 0.03 < min(eta) and max(eta) < 0.15 and 0.03 < min(tt)
+    assert min(eta) > 0.03 and max(eta) < 0.15 and min(tt) > 0.03
     assert all(p < e / 2 for p, e in zip(predictor, eta))
 
 
@@ -66,7 +65,7 @@ def test_without_delay_the_chapter_s_scheme_keeps_the_formation():
 
 
 def test_under_10_percent_loss_on_every_link_the_fleet_stays_bounded_and_reports_the_drops():
-    run = _load("ch6-consensus", netem="loss 10%", seed=3).runs[0]
+    run = _load("ch6-consensus", overrides=[("netem", "loss 10%"), ("seed", 3)]).runs[0]
     f = fleet.simulate(run).figures
     assert not f["diverged"] and all(a["max_err_second_half"] < 0.3 for a in f["agents"])
     for link in f["links"]:
@@ -90,7 +89,7 @@ def test_every_run_of_a_fleet_has_the_same_followers():
     data["runs"][1]["graph"] = {"A": [[0, 0], [1, 0]], "B": [1, 0]}
     data["runs"][1]["followers"] = [{"x": 0.0, "y": 0.0}, {"x": 1.0, "y": 0.0}]
     with pytest.raises(ConfigError, match="the runs' graphs have 2 and 4"):
-        scenario.load(origin, data)
+        scenarios.parse(origin, data)
 
 
 def test_under_noise_the_robust_form_keeps_every_follower_under_15_pct_near_the_time_triggered_error():

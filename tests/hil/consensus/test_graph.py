@@ -3,7 +3,7 @@
 import pytest
 
 from hil.consensus.graph import LeaderFollowerGraph
-from hil.protocol.descriptor import ConfigError
+from hil.errors import ConfigError
 
 GRAPH_I = ([[0, 0, 0, 0], [1, 0, 0, 0], [1, 0, 0, 0], [0, 0, 1, 0]], [1, 0, 0, 0])
 GRAPH_II = ([[0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0], [1, 0, 0, 1, 0, 0], [1, 0, 1, 0, 1, 0], [0, 1, 0, 1, 0, 1],

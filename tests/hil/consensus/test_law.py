@@ -55,9 +55,9 @@ def test_the_trigger_sends_the_first_command_then_only_when_j_is_positive():
     c = ConsensusController(GRAPH_II, 0, ROBOT, (0.5, 0.5, 1.0), (2.0, 2.0), 2.0, 0.6, [(0.0, 0.0, 0.0)] * 6)
     leader = AgentState((1.0, 0.0, 0.0), (0.5, 0.0, 0.0), (0.0, 0.0, 0.0))
     ref = virtual_reference(GRAPH_II, 0, 0.0, {}, leader, [(0.0, 0.0, 0.0)] * 6)
-    _, first, sent = c.decide((0.0, 0.0, 0.0, 0.0, 0.0), ref)
+    _, _first, sent = c.decide((0.0, 0.0, 0.0, 0.0, 0.0), ref)
     assert sent and c.u_et != (0.0, 0.0)
-    out, again, sent = c.decide((0.0, 0.0, 0.0, 0.0, 0.0), ref)
+    _out, again, sent = c.decide((0.0, 0.0, 0.0, 0.0, 0.0), ref)
     assert not again.fire and not sent  # the same state: e = 0, and J without e is not positive here
     assert again.j0 <= 0.0
 

@@ -18,10 +18,10 @@ import numpy as np
 import pytest
 
 from controller_agent.agent import ControllerAgent
-from hil.protocol import keys
 from hil import scenarios
 from hil.control.backstepping import alpha1_dot, tracking_errors
 from hil.control.references import Lemniscate
+from hil.protocol import keys
 from hil.transport import InMemoryTransport
 from robot_agent.adapters.twin import TwinAdapter
 from robot_agent.agent import RobotAgent
@@ -81,8 +81,8 @@ def v_dot(desc, ctrl, x, eta1, eta2, t):
 ])
 def test_lyapunov_decrease_wherever_j_is_not_positive(name, overrides):
     spec = [s for s in scenarios.load(name, overrides, mode="ca").runs
-            if s.descriptor.mode == "ca" and not s.descriptor.uncertainty][-1]
-    desc = spec.descriptor
+            if s.mode == "ca" and not s.uncertainty][-1]
+    desc = spec
     assert not desc.uncertainty
     chans = {keys.state("r1"): desc.channel("sc"), keys.cmd("r1"): desc.channel("ca")}
     transport = InMemoryTransport(chans)

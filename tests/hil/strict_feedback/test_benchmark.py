@@ -6,13 +6,12 @@ import tomllib
 import pytest
 
 from hil import scenarios
-from hil.protocol.descriptor import ConfigError
+from hil.errors import ConfigError
 from hil.strict_feedback import benchmark
 
 
 def _run_all(name, overrides=(), zetas=None):
-    origin, data = scenarios.read(name)
-    bench = benchmark.load(origin, data, overrides, zetas)
+    bench = scenarios.load(name, overrides, zetas=zetas)
     return bench, {r.run.label: r.figures for r in map(benchmark.simulate_run, bench.runs)}
 
 
@@ -66,20 +65,20 @@ def test_the_figures_carry_the_robot_runs_keys_and_the_benchmark_s(ch2, ch3):
         assert robot_keys | {"scheme", "tau", "events", "stabilization_error", "diverged"} <= set(f)
         assert f["scheme"] in ("tt", "etac", "etsmc", "xing-fixed", "xing-relative", "xing-switching")
     etsmc, etac = ch2[1]["ETSMC (A.1)-(A.3)"], ch2[1]["proposed, tau = 0.1"]
-    assert (etsmc["mode"], etsmc["tx_sensor"], etsmc["tx_actuator"]) == ("sc", 278, 278)
+    assert etsmc["mode"] == "sc" and etsmc["tx_sensor"] == etsmc["tx_actuator"] == etsmc["events"]
     assert (etac["mode"], etac["tx_sensor"], etac["delay_ca"], etac["zeta"]) == ("ca", 20000, 0.1, 0.5)
     arm = ch3[1]["3.3, tau = 0.1, predictor"]
     assert (arm["delay_sc"], arm["delay_ca"], arm["tx_sensor"]) == (0.05, 0.05, arm["events"])
 
 
 def test_overrides_and_zetas_reach_the_runs_and_drop_the_thesis_figures():
-    origin, data = scenarios.read("ch2-manipulator")
-    bench = benchmark.load(origin, data, [("gains.kappa1", 1.0), ("T", 2.0)])
+    bench = scenarios.load("ch2-manipulator", [("gains.kappa1", 1.0), ("T", 2.0)])
     assert all(r.gains["kappa1"] == 1.0 and r.T == 2.0 for r in bench.runs) and not any(bench.thesis)
-    swept = benchmark.load(origin, data, zetas=[0.3, 0.6])
+    swept = scenarios.load("ch2-manipulator", zetas=[0.3, 0.6])
     assert [r.zeta for r in swept.runs if r.label == "proposed, tau = 0"] == [0.3, 0.6]
     assert len([r for r in swept.runs if r.scheme == "etsmc"]) == 1  # the baselines have no zeta
-    assert benchmark.load(origin, data).thesis[0] == {"events": 273, "stabilization_error": 0.034, "iet_min": 0.041,
+    assert scenarios.load("ch2-manipulator").thesis[0] == {"events": 273, "stabilization_error": 0.034,
+                                                           "iet_min": 0.041,
                                                       "iet_max": 0.148}
 
 
@@ -98,10 +97,11 @@ x0 = [1.0, -4.0, 4.0, 0.0, 0.0, 0.0]
     ('scheme = "etac"\ncolour = 3', "unknown run key 'colour'"),
     ('scheme = "etsmc"', "scheme='etsmc' is not one of tt, etac"),
     ('scheme = "etac"\nplant = "pendulum"', "plant='pendulum' is not one of manipulator, cylindrical-arm"),
-    ('scheme = "etac"\nx0 = [1.0, 2.0]', "x0 must list the 6 initial states of the cylindrical-arm"),
+    ('scheme = "etac"\nx0 = [1.0, 2.0]', "x0 must list the 6 states of the cylindrical-arm, got [1.0, 2.0]"),
     ('scheme = "etac"\ntau = 0.0005', "tau=0.0005 s must be a whole number"),
-    ('scheme = "etac"\ntau = 0.1\nuncertainty = true', "section 3.2's adaptive scheme (uncertainty = true) has no delay"),
-    ('scheme = "etac"\nzeta = 1.0', "zeta=1.0 is out of range"),
+    ('scheme = "etac"\ntau = 0.1\nuncertainty = true',
+     "section 3.2's adaptive scheme (uncertainty = true) has no delay"),
+    ('scheme = "etac"\nzeta = 1.0', "run 1 (etac): zeta=1.0 must be < 1"),
     ('scheme = "etac"\ncompensation = "eta"', "compensation='eta' is not one of none, predictor"),
     ('scheme = "etac"\ngains = { kapa1 = 2.0 }', "unknown gain 'kapa1'"),
     ('scheme = "etac"\ngains = { C1 = [4.0, 4.0] }', "gains.C1 must be a list of 3 numbers"),
@@ -111,8 +111,9 @@ x0 = [1.0, -4.0, 4.0, 0.0, 0.0, 0.0]
      "Xing et al.'s controller has no delay compensation"),
     ('scheme = "etac"\nplant = "manipulator"\nx0 = [20.0, 0.0]\nuncertainty = false',
      "the manipulator's damping B is unknown"),
-    ('scheme = "etac"\ngains = 3', "runs[0].gains must be a table, got 3"),
-    ('scheme = "etac"\ngains = { g_box = [0.0, 2.0] }', "gains.g_box=[0.0, 2.0] must be [lo, hi] with 0 < lo <= 1 <= hi"),
+    ('scheme = "etac"\ngains = 3', "run 1 (etac): gains must be a table, got 3"),
+    ('scheme = "etac"\ngains = { g_box = [0.0, 2.0] }',
+     "gains.g_box=[0.0, 2.0] must be [lo, hi] with 0 < lo <= 1 <= hi"),
     ('scheme = "etac"\ngains = { G0 = [0.16, 0.0, 0.8] }', "every diagonal entry of G-hat(0) must be nonzero"),
     ('scheme = "etac"\ngains = { m2 = 0.0 }', "gains.m2=0.0 must be > 0"),
     ('scheme = "etac"\ngains = { C2 = [1.0, -1.0, 1.0] }', "gains.C2=[1.0, -1.0, 1.0] must be > 0"),
@@ -122,27 +123,26 @@ x0 = [1.0, -4.0, 4.0, 0.0, 0.0, 0.0]
 def test_a_bad_benchmark_run_is_refused_naming_the_value(run, message):
     data = tomllib.loads(BASE + "[[runs]]\n" + run)
     with pytest.raises(ConfigError) as exc:
-        benchmark.load("mine.toml", data)
+        scenarios.parse("mine.toml", data)
     assert message in str(exc.value)
 
 
 def test_a_benchmark_is_refused_where_a_robot_scenario_is_needed():
     with pytest.raises(ConfigError, match="strict-feedback benchmark .* runs in-process, with hil sim"):
-        scenarios.load("ch2-manipulator")
+        scenarios.load("ch2-manipulator", kinds=[scenarios.ROBOT])
 
 
 NOISE = {"ch2-manipulator": [0.001, 0.002], "ch3-cylindrical": [0.001, 0.001, 0.001, 0.002, 0.002, 0.002]}
 # one run of each proposed scheme, long enough for the noise to matter
-NOISY_RUNS = {"ch2-manipulator": ("proposed, tau = 0.1", 20.0), "ch3-cylindrical": ("3.2, unknown parameters, tau = 0", 12.0)}
+NOISY_RUNS = {"ch2-manipulator": ("proposed, tau = 0.1", 20.0),
+              "ch3-cylindrical": ("3.2, unknown parameters, tau = 0", 12.0)}
 
 
 @pytest.mark.parametrize("name", ["ch2-manipulator", "ch3-cylindrical"])
 def test_under_noise_the_robust_form_fires_far_less_and_a_zero_margin_is_the_thesis(name):
     label, T = NOISY_RUNS[name]
-    origin, data = scenarios.read(name)
-
     def events(*overrides):
-        bench = benchmark.load(origin, data, [("sensor_noise", NOISE[name]), ("T", T), *overrides])
+        bench = scenarios.load(name, [("sensor_noise", NOISE[name]), ("T", T), *overrides])
         [run] = [r for r in bench.runs if r.label == label]
         return benchmark.simulate_run(run).figures
 

@@ -9,14 +9,15 @@ import time
 
 import pytest
 
-from hil.errors import ConfigError
 from hil.control.models import VelocityRobot
+from hil.errors import ConfigError
 from robot_agent.adapters.arcos import ArcosAdapter, ArcosError, ArcosUrl, Odometry, RobotLost
 from robot_agent.adapters.base import check_adapter
 from robot_agent.adapters.twin import TwinAdapter
 from robot_agent.arcos import packets as P
 from robot_agent.arcos.packets import Sip
 from robot_agent.arcos.server import ArcosTwin, TwinServer
+from tests.waiting import until
 
 
 def url(port):
@@ -76,9 +77,9 @@ def test_poses_start_at_the_runs_initial_pose_and_follow_the_robot(adapter):
     q, nu = a.read()
     assert q == pytest.approx((1.0, -2.0, math.radians(90))) and nu == (0.0, 0.0)
     a.command((0.3, 0.0))
-    time.sleep(1.5)
-    (x, y, th), (v, w) = a.read()
-    (tx, ty, tth), (tv, tw) = twin.twin.read()
+    assert wait_for(lambda: a.read()[1][0] > 0.29, 10.0)  # it has come up to speed
+    (x, y, th), (v, _w) = a.read()
+    (tx, ty, tth), (tv, _tw) = twin.twin.read()
     # the twin drives along its own x axis; the adapter places that along the run's heading (+y)
     # the SIP is up to a cycle (plus a loaded machine's delay) older than the twin's state
     assert x == pytest.approx(1.0 - ty, abs=0.03) and y == pytest.approx(-2.0 + tx, abs=0.03)
@@ -106,6 +107,7 @@ def test_the_refresh_keeps_the_robot_moving_through_a_5_s_gap(adapter):
     assert a.counts["refreshes"] >= 10
 
 
+@pytest.mark.serial
 def test_a_robot_agent_that_stops_sampling_lets_the_watchdog_stop_the_robot(adapter):
     a, twin = adapter
     a.command((0.3, 0.0))
@@ -141,10 +143,15 @@ def test_a_twin_that_stops_serving_makes_read_raise_robot_lost():
         a = ArcosAdapter.connect(url(port))
         a.read()
     # the server closed the client's socket on its way out
-    with pytest.raises(RobotLost, match="link failed"):
-        for _ in range(100):
+
+    def lost():
+        try:
             a.read()
-            time.sleep(0.02)
+        except RobotLost as exc:
+            return exc
+        return None
+
+    assert "link failed" in str(until(lost, 10.0, "the link's failure"))
     assert a.fault()
     with pytest.raises(RobotLost):
         a.command((0.1, 0.0))
@@ -155,13 +162,13 @@ def test_the_robot_declines_runs_it_cannot_serve(adapter):
     from hil import scenarios
 
     a, _ = adapter
-    lockstep = scenarios.load("ch5-lemniscate").runs[0].descriptor
+    lockstep = scenarios.load("ch5-lemniscate").runs[0]
     with pytest.raises(ConfigError, match="--clock realtime"):
         a.for_run(lockstep)
-    torque = scenarios.load("ch4-circle", [("clock", "realtime")]).runs[0].descriptor
+    torque = scenarios.load("ch4-circle", [("clock", "realtime")]).runs[0]
     with pytest.raises(ConfigError, match="velocity commands"):
         a.for_run(torque)
-    realtime = scenarios.load("ch5-lemniscate", [("clock", "realtime")]).runs[0].descriptor
+    realtime = scenarios.load("ch5-lemniscate", [("clock", "realtime")]).runs[0]
     assert a.for_run(realtime) is a
 
 
@@ -172,7 +179,7 @@ def test_a_sip_cycle_longer_than_dt_is_reported_at_the_start_of_a_run(caplog):
     with serving(twin) as port:
         a = ArcosAdapter.connect(url(port))
         try:
-            a.for_run(scenarios.load("ch5-lemniscate", [("clock", "realtime")]).runs[0].descriptor)
+            a.for_run(scenarios.load("ch5-lemniscate", [("clock", "realtime")]).runs[0])
         finally:
             a.close()
     assert "SIP cycle (100 ms) is longer than the run's dt (20 ms)" in caplog.text

@@ -1,10 +1,11 @@
 import math
+
 import pytest
 
-from hil.protocol import keys
 from hil import scenarios
-from hil.protocol.messages import CommandMsg
 from hil.control.models import TorqueRobot, VelocityRobot
+from hil.protocol import keys
+from hil.protocol.messages import CommandMsg
 from hil.transport import InMemoryTransport
 from netem import Channel
 from robot_agent.adapters import TwinAdapter, check_adapter
@@ -34,7 +35,7 @@ def test_twin_integration_does_not_depend_on_the_control_period():
 
 
 def _agent():
-    desc = scenarios.load("ch5-lemniscate", [("T", 1.0)]).runs[0].descriptor
+    desc = scenarios.load("ch5-lemniscate", [("T", 1.0)]).runs[0]
     transport = InMemoryTransport({keys.state("r1"): Channel(), keys.cmd("r1"): Channel()})
     twin = TwinAdapter(desc.model(), desc.initial_pose)
     return RobotAgent(desc, twin, transport), transport, twin

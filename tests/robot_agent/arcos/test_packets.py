@@ -30,7 +30,8 @@ VECTORS = [
 SYNC2_REPLY = ("fa fb 22 02 4d6f62696c6553696d00 50696f6e65657200 706174726f6c626f742d736800 2d 0d")
 # the reference's example SIP (x 1000 mm, y -200 mm, th 90 deg, v 250 mm/s, w 10 deg/s, motors on); the
 # reference prints a stray 0x37 after its checksum (N = 0x22 ends the packet at 0x17), which a receiver skips
-SIP_EXAMPLE = "fa fb 22 33 e8 03 38 7f 00 04 da 00 19 01 82 00 00 00 00 01 00 00 00 00 00 00 00 00 82 00 00 64 00 00 00 22 17 37"
+SIP_EXAMPLE = ("fa fb 22 33 e8 03 38 7f 00 04 da 00 19 01 82 00 00 00 00 01 00 00 00 00 00 00 00 00 82 00 00 64 00"
+               " 00 00 22 17 37")
 
 
 def h(text):
@@ -56,7 +57,7 @@ def test_the_reference_sip_decodes_and_encodes_back():
     sip = Sip.decode(packet)
     assert (sip.x, sip.y, sip.th, sip.left, sip.right) == (1000, 0x7F38, 1024, 218, 281)
     assert (sip.battery, sip.flags, sip.rotvel, sip.moving) == (130, 1, 100, True)
-    assert (-200) & 0x7FFF == sip.y and sip.th * P.ANGLE_CONV == pytest.approx(3.14159265 / 2)
+    assert sip.y == (-200) & 0x7FFF and sip.th * P.ANGLE_CONV == pytest.approx(3.14159265 / 2)
     assert sip.packet().encode() == h(SIP_EXAMPLE)[:-1]
     assert rx.counts == {"garbage_bytes": 1}
 

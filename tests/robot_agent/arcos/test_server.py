@@ -57,7 +57,8 @@ def test_config_reports_the_twin(twin):
     connect(twin)
     [packet] = decoded(twin.handle(cmd(P.CONFIG, 1), 0.0))
     config = P.decode_config(packet)
-    assert (config["serial"], config["subclass"], config["sip_cycle"], config["watchdog"]) == ("SIM", "patrolbot-sh", 20, 2000)
+    identity = (config["serial"], config["subclass"], config["sip_cycle"], config["watchdog"])
+    assert identity == ("SIM", "patrolbot-sh", 20, 2000)
     assert (config["trans_vel_max"], config["rot_vel_max"], config["auto_baud"]) == (2200, 150, 2)
 
 
@@ -78,7 +79,8 @@ def test_config_reports_the_patrolbots_accelerations_and_a_stop_brakes_at_its_de
     connect(twin)
     [packet] = decoded(twin.handle(cmd(P.CONFIG, 1), 0.0))
     config = P.decode_config(packet)
-    assert (config["trans_accel"], config["trans_decel"], config["rot_accel"], config["rot_decel"]) == (300, 300, 100, 100)
+    accels = (config["trans_accel"], config["trans_decel"], config["rot_accel"], config["rot_decel"])
+    assert accels == (300, 300, 100, 100)
     twin.handle(cmd(P.VEL, 500), 0.0)
     twin.advance(2.0)
     assert twin.twin.u[0] == pytest.approx(0.5)
@@ -167,7 +169,7 @@ class Client:
             self.sock.settimeout(max(0.01, end - time.monotonic()))
             try:
                 data = self.sock.recv(4096)
-            except socket.timeout:
+            except TimeoutError:
                 break
             if not data:
                 break
@@ -191,8 +193,9 @@ def wait_for(predicate, timeout):
     return None
 
 
+@pytest.mark.serial
 def test_over_tcp_sips_come_every_cycle(served):
-    twin, port, _ = served
+    _twin, port, _ = served
     client = Client(port)
     client.connect()
     sips = [p for p in client.packets(1.0) if p.id in (P.SIP_STOPPED, P.SIP_MOVING)]
@@ -200,6 +203,7 @@ def test_over_tcp_sips_come_every_cycle(served):
     client.sock.close()
 
 
+@pytest.mark.serial
 def test_over_tcp_the_watchdog_stops_the_robot_2_s_after_the_last_packet(served):
     twin, port, _ = served
     client = Client(port)

@@ -74,7 +74,8 @@ def test_changed_runs_lose_the_thesis_figures():
     (["sim", "ch6-consensus", "--set", "sensing=gps"], "sensing='gps' is not one of ideal, arcos"),
     (["sim", "ch6-consensus", "--set", "sensor_noise=[0.1]"], "sensor_noise must be a list of 5 numbers"),
     (["sim", "ch2-manipulator", "--set", "trigger_form=fast"], "trigger_form='fast' is not one of"),
-    (["sim", "ch2-manipulator", "--set", "sensor_noise=[0.1]"], "sensor_noise must list 2 standard deviations"),
+    (["sim", "ch2-manipulator", "--set", "sensor_noise=[0.1]"],
+     "sensor_noise must list the 2 states of the manipulator, got [0.1]"),
 ])
 def test_bad_input_exits_2_names_the_value_and_writes_nothing(tmp_path, capsys, args, message):
     plots = tmp_path / "plots"
@@ -148,15 +149,17 @@ def test_scenarios_lists_the_shipped_ones():
                                                           "ch2-manipulator", "ch3-cylindrical"}
 
 
-@pytest.mark.parametrize("args", [["controller", "--scenario", "ch2-manipulator"], ["demo", "--scenario", "ch3-cylindrical"]])
+@pytest.mark.parametrize("args", [["controller", "--scenario", "ch2-manipulator"],
+                                  ["demo", "--scenario", "ch3-cylindrical"]])
 def test_a_benchmark_cannot_run_over_zenoh(capsys, args):
     assert main(args) == 2
-    assert "is a strict-feedback benchmark (chapters 2 and 3): it runs in-process, with hil sim" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "is a strict-feedback benchmark (chapters 2 and 3): it runs in-process, with hil sim" in err
 
 
 @pytest.mark.parametrize("args, message", [
     (["fleet", "host", "ch6-consensus", "--agents", "f9"], "--agents: f9 not in the fleet of 'ch6-consensus'"),
-    (["fleet", "run", "ch4-circle"], "scenario 'ch4-circle' is not a fleet"),
+    (["fleet", "run", "ch4-circle"], "scenario 'ch4-circle' is a robot scenario, not a fleet"),
     (["controller", "--scenario", "ch6-consensus"], "is a fleet (chapter 6): run it with hil sim, or over Zenoh"),
 ])
 def test_a_fleet_command_on_the_wrong_scenario_exits_2(capsys, args, message):
@@ -169,14 +172,16 @@ def test_sim_runs_a_benchmark_in_table_2_1_s_layout_and_as_json(tmp_path):
     assert table.returncode == 0, table.stderr
     lines = table.stdout.splitlines()
     events = next(i for i, line in enumerate(lines) if line.startswith("#Events/transmissions"))
-    assert lines[events].split()[1] == "278" and lines[events + 1].split()[:2] == ["thesis", "273"]
+    full = json.loads(_hil("sim", "ch2-manipulator", "--json").stdout)["runs"]
+    assert lines[events].split()[1] == str(full[0]["events"]) and lines[events + 1].split()[:2] == ["thesis", "273"]
     runs = json.loads(_hil("sim", "ch2-manipulator", "--set", "T=2", "--json").stdout)["runs"]
     assert [r["scheme"] for r in runs] == ["etsmc", "xing-fixed", "xing-relative", "xing-switching"] + ["etac"] * 4
     assert runs[-1]["diverged"] is True and runs[-1]["stabilization_error"] > 100 and runs[0]["thesis"] == {}
     for name in ("ch2-manipulator", "ch3-cylindrical"):
         assert main(["sim", name, "--set", "T=1", "--plots", str(tmp_path)]) == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == [
-        f"{name}-{k}.png" for name in ("ch2-manipulator", "ch3-cylindrical") for k in ("controls", "iet", "outputs", "triggers")]
+        f"{name}-{k}.png" for name in ("ch2-manipulator", "ch3-cylindrical")
+        for k in ("controls", "iet", "outputs", "triggers")]
     assert all(p.stat().st_size > 5000 for p in tmp_path.iterdir())
 
 

@@ -1,6 +1,5 @@
 """The headline scenarios reproduce the thesis's trends (issue 2's acceptance criteria); phases."""
 
-import dataclasses
 
 import pytest
 
@@ -9,7 +8,7 @@ from hil.mobile import sim
 
 
 def _run(name, overrides=()):
-    return [sim.run(s.descriptor).figures for s in scenarios.load(name, list(overrides)).runs]
+    return [sim.run(s).figures for s in scenarios.load(name, list(overrides)).runs]
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +27,7 @@ def predictor():
 
 
 def test_lemniscate_transmissions_fall_as_zeta_grows(lemniscate):
-    tt = [f for f in lemniscate if f["mode"] == "tt"][0]
+    tt = next(f for f in lemniscate if f["mode"] == "tt")
     et = sorted((f for f in lemniscate if f["mode"] == "ca"), key=lambda f: f["zeta"])
     assert [f["zeta"] for f in et] == [0.4, 0.6, 0.8]
     tx = [f["tx_actuator"] for f in et]
@@ -61,18 +60,22 @@ def test_predictor_circle_uses_little_and_the_predictor_helps(predictor):
     assert sc["predictor"]["max_err_second_half"] < sc["none"]["max_err_second_half"]
 
 
-def test_inter_event_times_are_reported_and_never_below_dt(circle, lemniscate, predictor):
-    for f in circle + lemniscate + predictor:
-        assert f["iet_min"] is not None and f["iet_min"] >= f["dt"] - 1e-12
+def test_inter_event_times_are_the_gaps_between_the_scheme_s_events():
+    for desc in scenarios.load("ch4-circle", [("T", 10.0)]).runs:
+        result = sim.run(desc)
+        gaps = [desc.dt * (b - a) for a, b in zip(result.events(), result.events()[1:])]
+        f = result.figures
+        assert f["iet_min"] == pytest.approx(min(gaps)) and f["iet_max"] == pytest.approx(max(gaps))
+        assert f["iet_mean"] == pytest.approx(sum(gaps) / len(gaps))
         if f["mode"] != "tt":
             assert f["iet_max"] > f["dt"]  # events are sparser than samples
 
 
 def test_the_same_seed_gives_the_same_numbers_and_another_seed_others():
     noisy = [("sensor_noise", [0.002, 0.002, 0.002, 0.001, 0.001]), ("T", 10.0)]
-    a = _run("ch5-predictor-circle", noisy + [("seed", 3)])
-    b = _run("ch5-predictor-circle", noisy + [("seed", 3)])
-    c = _run("ch5-predictor-circle", noisy + [("seed", 4)])
+    a = _run("ch5-predictor-circle", [*noisy, ("seed", 3)])
+    b = _run("ch5-predictor-circle", [*noisy, ("seed", 3)])
+    c = _run("ch5-predictor-circle", [*noisy, ("seed", 4)])
     assert a == b
     assert [f["ise"] for f in a] != [f["ise"] for f in c]
 
@@ -82,7 +85,7 @@ PHASE_KEYS = ("tx_sensor", "tx_actuator", "control_updates", "ise", "max_err_fir
 
 
 def test_a_run_without_changes_is_one_phase_with_the_run_s_figures():
-    desc = scenarios.load("ch5-lemniscate", [("T", 10.0)], mode="ca").runs[1].descriptor
+    desc = scenarios.load("ch5-lemniscate", [("T", 10.0)], mode="ca").runs[1]
     fig = sim.run(desc).figures
     (phase,) = fig["phases"]
     assert (phase["version"], phase["start_step"], phase["end_step"]) == (1, 0, desc.steps)
@@ -90,9 +93,9 @@ def test_a_run_without_changes_is_one_phase_with_the_run_s_figures():
 
 
 def test_the_first_phase_of_a_changed_run_is_the_shorter_run_and_phases_add_up():
-    desc = scenarios.load("ch5-lemniscate", [("T", 20.0), ("delay_ca", 0.0)], mode="ca").runs[1].descriptor
+    desc = scenarios.load("ch5-lemniscate", [("T", 20.0), ("delay_ca", 0.0)], mode="ca").runs[1]
     changed = sim.run(desc, {500: {"mode": "sc"}, 750: {"netem_ca": "delay 100ms", "zeta": 0.8}}).figures
-    first = sim.run(dataclasses.replace(desc, T=10.0)).figures
+    first = sim.run(desc.replaced(T=10.0)).figures
     p1, p2, p3 = changed["phases"]
     assert all(p1[k] == first[k] for k in PHASE_KEYS)  # the past does not depend on what comes later
     assert [(p["start_step"], p["end_step"], p["mode"], p["zeta"]) for p in (p1, p2, p3)] == [

@@ -5,12 +5,12 @@ import math
 
 import pytest
 
-from hil.protocol import keys
+from controller_agent.agent import ControllerAgent
 from hil import scenarios
 from hil.mobile import sim
+from hil.protocol import keys
 from hil.protocol.descriptor import RunDescriptor
 from hil.transport import InMemoryTransport
-from controller_agent.agent import ControllerAgent
 from robot_agent.adapters.twin import TwinAdapter
 from robot_agent.agent import RobotAgent
 
@@ -18,7 +18,7 @@ TWICE = [("sensor_noise", [0.002, 0.002, 0.004, 0.004, 0.004])]
 
 
 def _run(name, overrides=()):
-    return [sim.run(s.descriptor).figures for s in scenarios.load(name, list(overrides)).runs]
+    return [sim.run(s).figures for s in scenarios.load(name, list(overrides)).runs]
 
 
 def _events(f):
@@ -80,7 +80,7 @@ def _decisions(desc):
                                                            "sensor_trigger": "literal"})])
 def test_a_zero_margin_gives_the_thesis_forms_decisions(name, changes):
     for spec in scenarios.load(name).runs:
-        base = {**spec.descriptor.to_dict(), **changes, "T": 10.0}  # sigma "auto": none with a zero margin
+        base = {**spec.to_dict(), **changes, "T": 10.0}  # sigma "auto": none with a zero margin
         if base["mode"] == "tt":
             continue
         thesis = RunDescriptor.from_dict({**base, "trigger_form": "thesis"})
@@ -99,7 +99,7 @@ def test_noise_free_the_robust_form_costs_at_most_a_tenth_more(name):
 def test_the_shipped_scenarios_default_to_the_printed_triggers_and_laws():
     for name in ("ch4-circle", "ch5-lemniscate", "ch5-predictor-circle"):
         for spec in scenarios.load(name).runs:
-            d = spec.descriptor
+            d = spec
             assert (d.sensing, d.trigger_form, d.leakage) == ("ideal", "thesis", 0.0)
 
 
@@ -136,7 +136,7 @@ def test_the_practical_stability_inequality_holds_along_a_noisy_run(form):
     -(1 - zeta) W + |G-hat|^2 eps^2 / (4 zeta c2_min), plus eta / (2 theta) in the dynamic form,
     with eps the largest error the margin held back."""
     spec = scenarios.load("ch5-lemniscate-noisy").runs[2]
-    desc = RunDescriptor.from_dict({**spec.descriptor.to_dict(), "trigger_form": form, "T": 20.0})
+    desc = RunDescriptor.from_dict({**spec.to_dict(), "trigger_form": form, "T": 20.0})
     records, eps = _recorded_run(desc)
     zeta, c2 = desc.zeta, min(desc.gain("c2"))
     assert eps > 0.0 and len(records) == desc.steps
@@ -146,7 +146,7 @@ def test_the_practical_stability_inequality_holds_along_a_noisy_run(form):
 
 
 def test_robust_adaptation_keeps_the_torque_robots_estimates_still_and_off_the_box():
-    base = scenarios.load("ch4-circle").runs[3].descriptor  # controller-side, with the uncertainty
+    base = scenarios.load("ch4-circle").runs[3]  # controller-side, with the uncertainty
     assert base.uncertainty and base.mode == "ca"
     desc = RunDescriptor.from_dict({**base.to_dict(), "T": 600.0, "trigger_form": "dynamic",
                                     "sensor_noise": [0.001, 0.001, 0.002, 0.002, 0.002]})
@@ -155,8 +155,7 @@ def test_robust_adaptation_keeps_the_torque_robots_estimates_still_and_off_the_b
     early = [e for e in f["estimates"] if 100.0 <= e[0] < 200.0]
     late = [e for e in f["estimates"] if e[0] >= 500.0]
     for i in (1, 2):
-        mean = (lambda rows: sum(r[i] for r in rows) / len(rows))
-        assert mean(late) == pytest.approx(mean(early), rel=0.1)
+        assert sum(r[i] for r in late) / len(late) == pytest.approx(sum(r[i] for r in early) / len(early), rel=0.1)
 
 
 def test_every_run_reports_its_sensing_form_and_estimates_every_10_s():

@@ -8,7 +8,8 @@ from hil.control.regularisation import FALSE_ALARM, MEAN_OF, NoiseBand, TriggerF
 
 def _signal(n, sigma, seed=0, dt=0.02):
     rng = random.Random(seed)
-    return [(math.sin(0.5 * k * dt) + rng.gauss(0.0, sigma), 0.3 * k * dt + rng.gauss(0.0, 2 * sigma)) for k in range(n)]
+    return [(math.sin(0.5 * k * dt) + rng.gauss(0.0, sigma), 0.3 * k * dt + rng.gauss(0.0, 2 * sigma))
+            for k in range(n)]
 
 
 def test_the_band_estimates_white_noise_on_a_smooth_signal():

@@ -12,7 +12,8 @@ CMD = CommandMsg(7, 0.1, (0.3, -0.1), 2.5, 3.5, (0.2, 0.1))
 AGENT = AgentStateMsg(5, (1.0, -2.0, 0.3), (0.5, 0.1, 0.2), (0.0, -0.1, 0.05))
 
 
-@pytest.mark.parametrize("msg", [STATE, CMD, TickMsg(4, 9), HeartbeatMsg(2), StateMsg(1, 0.0, (0.0,) * 3, (0.0,) * 2, cfg=3),
+@pytest.mark.parametrize("msg", [STATE, CMD, TickMsg(4, 9), HeartbeatMsg(2),
+                                 StateMsg(1, 0.0, (0.0,) * 3, (0.0,) * 2, cfg=3),
                                  AGENT])
 def test_round_trip(msg):
     assert decode(encode(msg, 11), type(msg), 11) == (msg, None)

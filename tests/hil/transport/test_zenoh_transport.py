@@ -10,6 +10,7 @@ from hil.cli.demo import free_port
 from hil.protocol.messages import StateMsg, TickMsg, encode
 from hil.transport.zenoh_link import ZenohTransport
 from netem import Channel
+from tests.waiting import connected, matched, until
 
 
 def _session(**endpoints):
@@ -26,7 +27,7 @@ def pair():
     ep = f"tcp/127.0.0.1:{free_port()}"
     a = _session(listen=[ep])
     b = _session(connect=[ep])
-    time.sleep(0.3)
+    connected(a, b)
     yield a, b
     b.close()
     a.close()
@@ -36,7 +37,7 @@ def test_lockstep_delivery_uses_the_virtual_send_time_and_sequence_order(pair, c
     a, b = pair
     rx = ZenohTransport(b, 5, [], {"t/state": (StateMsg, Channel("delay 100ms"))}, ["t/tick"])
     raw = a.declare_publisher("t/state")
-    time.sleep(0.3)
+    matched(raw)
     raw.put(encode(StateMsg(3, 0.04, (0.0, 0.0, 0.0), (0.0, 0.0)), 5))
     assert not rx.wait_received("t/state", 3, 0.3)  # 3 came, but 0, 1, 2 have not
     for seq in (2, 0, 1, 1):  # out of order and one duplicated, all sent at virtual time 0.04
@@ -47,9 +48,8 @@ def test_lockstep_delivery_uses_the_virtual_send_time_and_sequence_order(pair, c
     assert rx.wait_received("t/state", 3, 5.0)
     assert rx.poll("t/state", 0.12) == []  # due at 0.04 + 0.1
     assert [m.seq for m in rx.poll("t/state", 0.14)] == [0, 1, 2, 3]
-    time.sleep(0.2)
-    rx.poll("t/state", 1.0)
-    assert rx.drops()["t/state"] == {"not msgpack": 2, "other run": 1, "duplicate sequence number": 1}
+    expected = {"not msgpack": 2, "other run": 1, "duplicate sequence number": 1}
+    until(lambda: rx.poll("t/state", 1.0) == [] and rx.drops()["t/state"] == expected, what="the four drops")
     assert sum("not msgpack" in r.message for r in caplog.records) == 1  # logged once per reason
     rx.close()
 
@@ -60,7 +60,8 @@ def test_ticks_and_realtime_arrival(pair):
     rx = ZenohTransport(b, 1, [], {"t/state": (StateMsg, Channel())}, ["t/tick"],
                         clock=lambda: time.monotonic() - clock_start, timed=["t/state"])
     tx = ZenohTransport(a, 1, ["t/state", "t/tick"], {})
-    time.sleep(0.3)
+    for key in ("t/state", "t/tick"):  # session a knows b's subscribers (as tx's publishers will)
+        matched(a.declare_publisher(key))
     tx.publish("t/tick", TickMsg(3, 1), 0.0)
     tx.publish("t/tick", TickMsg(3, 1), 0.0)  # a duplicate
     tx.publish("t/tick", TickMsg(7, 2), 0.0)  # a later tick is not the one waited for
@@ -79,17 +80,16 @@ def test_messages_go_through_the_netem_of_their_version_and_drops_count_per_phas
     a, b = pair
     rx = ZenohTransport(b, 5, [], {"t/state": (StateMsg, Channel())})
     raw = a.declare_publisher("t/state")
-    time.sleep(0.3)
+    matched(raw)
     raw.put(b"junk")
     raw.put(encode(StateMsg(0, 0.0, (0.0,) * 3, (0.0,) * 2, cfg=2), 5))  # version 2 is not known yet
-    time.sleep(0.3)
-    rx.take_all()
-    rx.channels["t/state"][1].add(2, Channel("delay 100ms"))
+    until(lambda: rx.take_all() or sum(rx.drops()["t/state"].values()) == 2, what="the two drops")
+    rx.channels["t/state"].add(2, Channel("delay 100ms"))
     rx.mark_phase()
     raw.put(encode(StateMsg(1, 0.02, (0.0,) * 3, (0.0,) * 2, cfg=2), 5))
     raw.put(encode(StateMsg(2, 0.02, (0.0,) * 3, (0.0,) * 2, cfg=1), 5))
     raw.put(b"\x00")
-    time.sleep(0.3)
+    until(lambda: rx.take_all() or rx.phase_drops("t/state")[1], what="the third drop")
     assert [m.seq for m in rx.poll("t/state", 0.02)] == [2]  # version 1: no delay
     assert [m.seq for m in rx.poll("t/state", 0.12)] == [1]  # version 2: 100 ms
     first, second = rx.phase_drops("t/state")

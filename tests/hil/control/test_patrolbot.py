@@ -3,8 +3,8 @@ import math
 import pytest
 
 from hil.control import patrolbot as pb
-from hil.protocol.descriptor import RunDescriptor
 from hil.control.models import VelocityRobot
+from hil.protocol.descriptor import RunDescriptor
 from robot_agent.adapters.twin import TwinAdapter
 
 

@@ -8,10 +8,10 @@ def test_eta2_holds_what_is_in_flight_during_the_delay():
     c = AuxiliaryCompensator(kappa1=6.0)
     g = (2.0, 0.0, 0.0, 3.0)
     dt, tau = 0.02, 0.1
-    for k in range(5):  # u steps to (1, 1) at t = 0; the plant sees it from t = tau
+    for _k in range(5):  # u steps to (1, 1) at t = 0; the plant sees it from t = tau
         c.step(dt, 0.0, g, (1.0, 1.0), (0.0, 0.0))
     assert c.eta2 == pytest.approx((2.0 * tau, 3.0 * tau))
-    for k in range(5):
+    for _k in range(5):
         c.step(dt, 0.0, g, (1.0, 1.0), (1.0, 1.0))
     assert c.eta2 == pytest.approx((2.0 * tau, 3.0 * tau))  # nothing new in flight, nothing leaves
     c.step(dt, 0.0, g, (0.0, 0.0), (1.0, 1.0))

@@ -1,0 +1,120 @@
+"""The lockstep schedule, written once: what each agent does in step k, and where it waits for the
+other (DESIGN.md section 6).
+
+Step k (t = k dt) of a run:
+
+1. each side begins the step (``begin(k)``: a committed channel change starts here; the runtime
+   also checks its peer and the e-stop);
+2. the robot samples and maybe sends a state (``sample(k)``), then hands over: ``HandOver(k, n)``
+   says its phase of step k is done after it sent channel messages 0 .. n - 1;
+3. the controller waits for that hand-over and those messages (``Await(k)``), steps (``step(k)``:
+   takes the states due, updates, maybe sends a command) and hands over in turn;
+4. the robot waits for the controller's hand-over and its messages, applies the commands due and
+   lets dt pass (``actuate(k)``).
+
+``robot_side`` and ``controller_side`` are that schedule as generators that yield at their
+hand-overs and waits; ``in_process`` runs both in one thread (``hil sim``), ``over`` runs one
+against a peer over the network (the agents; ``TickPeer`` over Zenoh ticks). A message's arrival
+time in lockstep is its virtual send time, so both give the same numbers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import Protocol
+
+
+@dataclass(frozen=True)
+class HandOver:
+    """This side's phase of step ``k`` is done; it has sent channel messages 0 .. ``sent`` - 1."""
+
+    k: int
+    sent: int
+
+
+@dataclass(frozen=True)
+class Await:
+    """This side goes on once the peer's phase of step ``k``, and its messages, are in."""
+
+    k: int
+
+
+Event = HandOver | Await
+
+
+class RobotSteps(Protocol):
+    """The robot agent's phases (robot_agent.agent.RobotAgent)."""
+
+    seq: int
+
+    def sample(self, k: int) -> None: ...
+
+    def actuate(self, k: int) -> None: ...
+
+
+class ControllerSteps(Protocol):
+    """The controller agent's phase (controller_agent.agent.ControllerAgent)."""
+
+    seq: int
+
+    def step(self, k: int) -> None: ...
+
+
+def robot_side(agent: RobotSteps, steps: int, begin: Callable[[int], None]) -> Iterator[Event]:
+    """The robot's part of ``steps`` lockstep steps."""
+    for k in range(steps):
+        begin(k)
+        agent.sample(k)
+        yield HandOver(k, agent.seq)
+        yield Await(k)
+        agent.actuate(k)
+
+
+def controller_side(agent: ControllerSteps, steps: int, begin: Callable[[int], None]) -> Iterator[Event]:
+    """The controller's part of ``steps`` lockstep steps."""
+    for k in range(steps):
+        begin(k)
+        yield Await(k)
+        agent.step(k)
+        yield HandOver(k, agent.seq)
+
+
+def in_process(robot: Iterator[Event], controller: Iterator[Event]) -> None:
+    """Both sides in one thread: each runs until it waits for a hand-over the other has not made."""
+    sides, handed = (robot, controller), [-1, -1]
+    blocked: list[Await | None] = [None, None]
+    live, current = [True, True], 0
+    while any(live):
+        other = 1 - current
+        event = blocked[current] or next(sides[current], None)
+        blocked[current] = None
+        if event is None:
+            live[current], current = False, other
+        elif isinstance(event, HandOver):
+            handed[current] = event.k
+        elif handed[other] < event.k:
+            waiting = blocked[other]
+            stuck = waiting is not None and handed[current] < waiting.k
+            if stuck or not live[other]:
+                raise RuntimeError(f"lockstep: step {event.k} waits for a side that cannot hand over")
+            blocked[current], current = event, other
+
+
+class Peer(Protocol):
+    """The other side of a distributed lockstep run."""
+
+    def hand_over(self, event: HandOver) -> None:
+        """Tell the peer this side's phase of step k is done."""
+
+    def wait(self, event: Await) -> None:
+        """Return once the peer's phase of step k and its messages are in; raise if it is lost."""
+
+
+def over(side: Iterator[Event], peer: Peer) -> None:
+    """Run one side against its peer over the network."""
+    for event in side:
+        if isinstance(event, HandOver):
+            peer.hand_over(event)
+        else:
+            peer.wait(event)

@@ -1,0 +1,71 @@
+"""The lockstep schedule (hil.transport.lockstep), with agents that only record what they are asked."""
+
+import pytest
+
+from hil.transport import lockstep
+
+
+class Robot:
+    def __init__(self, log):
+        self.log, self.seq = log, 0
+
+    def sample(self, k):
+        self.log.append(("sample", k))
+        self.seq += k % 2  # a state on every other step
+
+    def actuate(self, k):
+        self.log.append(("actuate", k))
+
+
+class Controller:
+    def __init__(self, log):
+        self.log, self.seq = log, 0
+
+    def step(self, k):
+        self.log.append(("step", k))
+        self.seq += 1
+
+
+def _begin(log, side):
+    return lambda k: log.append((f"begin {side}", k))
+
+
+def test_in_process_orders_each_step_sample_step_actuate():
+    log = []
+    robot = lockstep.robot_side(Robot(log), 3, _begin(log, "robot"))
+    controller = lockstep.controller_side(Controller(log), 3, _begin(log, "controller"))
+    lockstep.in_process(robot, controller)
+    calls = [c for c in log if not c[0].startswith("begin")]
+    assert calls == [(name, k) for k in range(3) for name in ("sample", "step", "actuate")]
+    for k in range(3):  # each side begins step k before its first phase of it
+        assert log.index(("begin robot", k)) < log.index(("sample", k))
+        assert log.index(("begin controller", k)) < log.index(("step", k))
+
+
+def test_over_hands_over_what_was_sent_and_waits_where_the_schedule_says():
+    log, events = [], []
+
+    class Peer:
+        def hand_over(self, event):
+            events.append(event)
+
+        def wait(self, event):
+            events.append(event)
+
+    lockstep.over(lockstep.robot_side(Robot(log), 2, lambda k: None), Peer())
+    assert events == [lockstep.HandOver(0, 0), lockstep.Await(0), lockstep.HandOver(1, 1), lockstep.Await(1)]
+    events.clear()
+    lockstep.over(lockstep.controller_side(Controller(log), 2, lambda k: None), Peer())
+    assert events == [lockstep.Await(0), lockstep.HandOver(0, 1), lockstep.Await(1), lockstep.HandOver(1, 2)]
+
+
+def test_two_sides_that_both_wait_first_are_a_deadlock_not_a_hang():
+    waits = lockstep.controller_side(Controller([]), 2, lambda k: None)
+    with pytest.raises(RuntimeError, match="waits for a side that cannot hand over"):
+        lockstep.in_process(waits, lockstep.controller_side(Controller([]), 2, lambda k: None))
+
+
+def test_a_side_that_ends_early_is_reported():
+    short = lockstep.controller_side(Controller([]), 1, lambda k: None)
+    with pytest.raises(RuntimeError, match="step 1"):
+        lockstep.in_process(lockstep.robot_side(Robot([]), 2, lambda k: None), short)
