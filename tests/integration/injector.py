@@ -2,7 +2,8 @@
 
 It listens on an endpoint that both agents connect to, learns the run id from the real traffic,
 and puts, in turn, on hil/<id>/state and hil/<id>/cmd: random bytes, a wrong schema version, a map
-with NaN, and a message of the wrong length. It prints how many of each it put when it ends.
+with NaN, and a message of the wrong length, until it is terminated (SIGTERM); it then prints how many of
+each it put.
 """
 
 import argparse
@@ -10,7 +11,8 @@ import contextlib
 import json
 import math
 import random
-import time
+import signal
+import threading
 
 import msgpack
 import zenoh
@@ -20,7 +22,6 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--listen", required=True)
     ap.add_argument("--id", required=True)
-    ap.add_argument("--duration", type=float, required=True)
     ap.add_argument("--period", type=float, default=0.003)
     args = ap.parse_args()
     conf = zenoh.Config()
@@ -29,6 +30,8 @@ def main() -> None:
     conf.insert_json5("scouting/multicast/enabled", "false")
     rng = random.Random(1)
     run = {"id": None}
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
 
     def learn(sample):
         with contextlib.suppress(Exception):
@@ -38,8 +41,7 @@ def main() -> None:
     put = {"random bytes": 0, "schema version": 0, "nan": 0, "wrong length": 0}
     with zenoh.open(conf) as session:
         subs = [session.declare_subscriber(k, learn) for k in (state, cmd)]
-        end = time.monotonic() + args.duration
-        while time.monotonic() < end:
+        while not stop.is_set():
             r = run["id"]
             bad_state = {"v": 1, "type": "state", "run": r, "seq": 10**6, "t": 0.0, "q": [0.0, 0.0, 0.0],
                          "nu": [0.0, 0.0], "cmd_seq": -1, "hold": 0.0, "cfg": 1}
@@ -53,7 +55,7 @@ def main() -> None:
                 session.put(key, msgpack.packb({**good, vec: good[vec][:-1]}))
             for k in put:
                 put[k] += 2
-            time.sleep(args.period)
+            stop.wait(args.period)
         for s in subs:
             s.undeclare()
     print(json.dumps(put))

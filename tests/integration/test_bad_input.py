@@ -14,8 +14,8 @@ def test_bad_payloads_are_dropped_counted_and_change_nothing(stop_all):
     import subprocess
 
     inj_ep, robot_ep = endpoint(), endpoint()
-    injector = subprocess.Popen([sys.executable, str(INJECTOR), "--listen", inj_ep, "--id", "bad",
-                                 "--duration", "8"], stdout=subprocess.PIPE, text=True)
+    injector = subprocess.Popen([sys.executable, str(INJECTOR), "--listen", inj_ep, "--id", "bad"],
+                                stdout=subprocess.PIPE, text=True)
     stop_all.append(injector)
     robot = start("robot", "--id", "bad", "--listen", robot_ep, "--connect", inj_ep)
     stop_all.append(robot)
@@ -24,6 +24,7 @@ def test_bad_payloads_are_dropped_counted_and_change_nothing(stop_all):
     assert r.returncode == 0, r.stderr[-3000:]
     runs = json.loads(r.stdout)["runs"]
     assert robot.poll() is None  # still serving
+    injector.terminate()  # it put bad payloads throughout both runs
     put = json.loads(injector.communicate(timeout=30)[0])
     assert put["nan"] > 0
     for run in runs:
