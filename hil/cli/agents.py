@@ -35,6 +35,15 @@ def register(sub) -> None:
                       help="the accelerations every session starts with, as CONFIG reports them: TransAccel, "
                       "TransDecel [mm/s^2], RotAccel, RotDecel [deg/s^2]; 0: none (default: the PatrolBot's "
                       "300,300,100,100)")
+    twin.add_argument("--max", type=common.maxima, metavar="V,W",
+                      help="the robot's top speeds, TransVelTop [mm/s] and RotVelTop [deg/s], which CONFIG "
+                      "reports and SETV/SETRV are capped at (default: the PatrolBot's 2200,150)")
+    twin.add_argument("--noise", type=common.sigmas, metavar="X,Y,TH,V,W",
+                      help="white noise on each SIP before ARCOS's quantisation: standard deviations of x [m], "
+                      "y [m], theta [rad], v [m/s], w [rad/s] (default: none)")
+    twin.add_argument("--seed", type=common.whole, default=0, help="the noise's seed (default 0)")
+    twin.add_argument("--verbose", action="store_true",
+                      help="log each command received that the twin does not model, once")
     twin.set_defaults(func=cmd_twin, agent=True)
 
     ctrl = sub.add_parser("controller", help="the controller agent: run a scenario against a robot agent")
@@ -67,7 +76,8 @@ def cmd_twin(args: argparse.Namespace) -> int:
         listener = server.listen(args.listen)
     except OSError as exc:
         return common.fail(args, f"cannot listen on {args.listen[0]}:{args.listen[1]}: {exc.strerror or exc}")
-    return server.main(listener, args.sip_cycle, args.watchdog, args.uncertain, args.accel)
+    return server.main(listener, server.Profile(args.sip_cycle, args.watchdog, args.uncertain, args.accel,
+                                                args.max, args.noise, args.seed, args.verbose))
 
 
 def cmd_controller(args: argparse.Namespace) -> int:

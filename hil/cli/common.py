@@ -109,6 +109,30 @@ def accels(text: str) -> tuple[int, int, int, int]:
     return tuple(int(p) for p in parts)  # type: ignore[return-value]
 
 
+def maxima(text: str) -> tuple[int, int]:
+    parts = text.split(",")
+    if len(parts) != 2 or not all(p.strip().isdigit() and 1 <= int(p) <= 32767 for p in parts):
+        raise argparse.ArgumentTypeError(f"{text!r} is not two whole numbers 1-32767 (mm/s, deg/s)")
+    return int(parts[0]), int(parts[1])
+
+
+def sigmas(text: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(p) for p in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 5 or not all(math.isfinite(v) and v >= 0 for v in values):
+        raise argparse.ArgumentTypeError(f"{text!r} is not five standard deviations >= 0 "
+                                         f"(x [m], y [m], theta [rad], v [m/s], w [rad/s])")
+    return values
+
+
+def whole(text: str) -> int:
+    if not text.strip().isdigit():
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number >= 0")
+    return int(text)
+
+
 def count(text: str) -> int:
     try:
         value = int(text)

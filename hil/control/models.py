@@ -166,6 +166,11 @@ class VelocityRobot:
             return tuple(c * f for c in self.theta), self.p
         return self.theta, self.p
 
+    def time_constants(self) -> tuple[float, float]:
+        """(1 / Theta1, 1 / Theta4) [s]: how long v and w lag their inputs (nominal parameters);
+        a robot whose input is zeroed comes to rest v / Theta1 [m] and w / Theta4 [rad] further on."""
+        return 1.0 / self.theta[0], 1.0 / self.theta[3]
+
     @staticmethod
     def phi(v: float, w: float) -> tuple[Vec, Vec]:
         """Regressor phi(nu) of (5.11), rows (2 x 4), for v [m/s], w [rad/s]."""

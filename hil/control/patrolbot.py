@@ -9,6 +9,8 @@ the fleets' twins (``hil.consensus.fleet``). Sources: ``reference/arcos-protocol
 - **Acceleration profile** (``Ramp``): ARCOS moves each velocity setpoint toward the commanded value at
   the robot's acceleration (speeding up) or deceleration (slowing down), a trapezoidal profile;
   a reversal first slows down to zero.
+- **Position servos** (``Servo``): MOVE and HEAD drive an input toward a distance or a heading along
+  the same profile, at most the current maximum speed, braking at the deceleration.
 - **Measurements** (``Sensor``): ``ideal``: the exact state plus optional white noise at every read;
   ``arcos``: a SIP every ``sip_period`` seconds, of the state then, with white noise and an optional
   odometry drift, quantised as ARCOS reports it (x, y to 1 mm, heading to 2 pi / 4096, wheel speeds
@@ -39,6 +41,10 @@ TIME_EPS = 1e-6  # [s] a SIP instant this close to the end of a step is taken at
 # the PatrolBot's accelerations as MobileSim's CONFIG reports them (TransAccel/TransDecel 300 mm/s^2,
 # RotAccel/RotDecel 100 deg/s^2): speed up, slow down of v [m/s^2], then of w [rad/s^2]
 ACCELERATIONS = (0.3, 0.3, math.radians(100.0), math.radians(100.0))
+# what MobileSim's CONFIG reports as the largest accelerations (TransAccelTop [mm/s^2], RotAccelTop
+# [deg/s^2]; AMRISim's FAKE_*TOP, EmulatePioneer.hh:101-106): SETA/SETRA are capped there
+ACCEL_TOPS = (9999, 9999)
+SERVO_TOLERANCE = (0.0005, math.radians(0.1))  # [m], [rad] a servo this close to its target stops driving
 
 
 def command_units(u: Sequence[float]) -> tuple[int, int]:
@@ -87,6 +93,28 @@ class Ramp:
             goal = 0.0
         step = (self.accel if abs(goal) > abs(u) else self.decel) * h
         return goal if abs(goal - u) <= step else u + math.copysign(step, goal - u)
+
+
+@dataclass
+class Servo:
+    """ARCOS's position servo of one input: MOVE's distance [m] or HEAD's heading [rad].
+
+    The goal of the input is the largest speed from which the robot can still stop at ``target`` at
+    the deceleration, at most the maximum speed; the input's ``Ramp`` then takes it there, so the
+    move is a trapezoidal (or triangular) profile. The servo plans on where the robot would come to
+    rest if its input were zeroed now (``rest``: the position plus the velocity times the velocity
+    loop's time constant), so the velocity loop's lag does not carry it past the target.
+    """
+
+    target: float
+    tolerance: float
+
+    def goal(self, rest: float, speed_max: float, decel: float) -> float:
+        """The input's goal [units/s] with the robot's rest position at ``rest``."""
+        error = self.target - rest
+        if abs(error) <= self.tolerance:
+            return 0.0
+        return math.copysign(min(speed_max, math.sqrt(2.0 * decel * abs(error))), error)
 
 
 @dataclass

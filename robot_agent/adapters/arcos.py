@@ -104,7 +104,7 @@ class TcpLink:
     """A TCP connection to a robot, with the part of pyserial's port interface the adapter uses.
 
     (pyserial's ``socket://`` port reports at most one byte waiting, and a read that meets the
-    end of the stream discards the bytes it had already received, such as a refusal.)
+    end of the stream discards the bytes it had already received.)
     """
 
     def __init__(self, host: str, port: int):
@@ -236,10 +236,10 @@ class ArcosAdapter(RobotAdapter):
                 if unanswered > 3:
                     self._send(P.command(P.OPEN))  # "to dislodge"
                 expected = 0
-            elif reply.id == P.REFUSAL:
-                raise self._refusal(reply)
             elif reply.id == expected == 2:
                 self.identity = P.identity(reply)
+                if self.identity == P.BUSY:
+                    raise ArcosError(f"{self.url} refused the connection: {', '.join(P.BUSY[:2])}")
                 return
             elif reply.id == expected:
                 expected += 1
@@ -254,19 +254,11 @@ class ArcosAdapter(RobotAdapter):
             time.sleep(0.08)
         raise ArcosError(f"no handshake with {self.url} after 50 tries")
 
-    def _refusal(self, packet: Packet) -> ArcosError:
-        return ArcosError(f"{self.url} refused the connection: {P.FieldReader(packet.payload).string()}")
-
     def _flush(self) -> None:
-        """Discard what the robot sent so far (but not a refusal: that is the answer)."""
+        """Discard what the robot sent so far."""
         self._pending.clear()
-        while True:
-            packets = self._read_chunk(0.0)
-            if not packets and not self.link.in_waiting:
-                break
-            for packet in packets:
-                if packet.id == P.REFUSAL:
-                    raise self._refusal(packet)
+        while self._read_chunk(0.0) or self.link.in_waiting:
+            pass
         self.rx.buf.clear()
 
     def _close_at_every_baud(self) -> None:
@@ -414,8 +406,6 @@ class ArcosAdapter(RobotAdapter):
                 self.counts["bad_sips"] += 1
         elif packet.id == P.CONFIG_PACKET:
             self._on_config(P.decode_config(packet))
-        elif packet.id == P.REFUSAL:
-            self._lost = f"refused: {P.FieldReader(packet.payload).string()}"
         else:
             self.counts["other_packets"] += 1
 
@@ -518,10 +508,12 @@ class ArcosAdapter(RobotAdapter):
     def set_accelerations(self, accel: Sequence[float]) -> None:
         """Set the robot's acceleration profile with SETA/SETRA, as ARIA does: accel = (v up, v down
         [m/s^2], w up, w down [rad/s^2]), sent in mm/s^2 and deg/s^2 (a deceleration as a negative
-        argument), each at most 32767."""
+        argument), each at most the top CONFIG reports (ARIA's absolute maximum), or 32767."""
         self._check()
         scales = (1000.0, 1000.0, *(math.degrees(1.0),) * 2)
-        values = [min(P.INT_MAX, round(a * scale)) for a, scale in zip(accel, scales)]
+        c = self.config or {}
+        tops = [c.get("trans_accel_top") or P.INT_MAX] * 2 + [c.get("rot_accel_top") or P.INT_MAX] * 2
+        values = [min(top, P.INT_MAX, round(a * scale)) for a, scale, top in zip(accel, scales, tops)]
         with self._write_lock:
             self._write(P.command(P.SETA, values[0]) + P.command(P.SETA, -values[1])
                         + P.command(P.SETRA, values[2]) + P.command(P.SETRA, -values[3]))

@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from hil.control.models import RobotModel, rk4
-from hil.control.patrolbot import Ramp, Sensor, quantised_command
+from hil.control.models import RobotModel, VelocityRobot, rk4
+from hil.control.patrolbot import SERVO_TOLERANCE, Ramp, Sensor, Servo, quantised_command
 from robot_agent.adapters.base import RobotAdapter, Vec
 
 
@@ -23,7 +23,9 @@ class TwinAdapter(RobotAdapter):
 
     The input follows each command at once unless ``set_ramp`` limits how fast it may change,
     as an ARCOS robot's acceleration profile does (the model of section 5.2 has its own velocity
-    dynamics on top). ``truth`` is the state itself, whatever the sensor reports.
+    dynamics on top). ``move`` and ``turn_to`` hand an input to a position servo (ARCOS's MOVE and
+    HEAD; hil.control.patrolbot.Servo) until ``cancel``. ``truth`` is the state itself, whatever the
+    sensor reports.
     """
 
     def __init__(self, model: RobotModel, pose: Sequence[float], plant_step: float = 0.005,
@@ -37,6 +39,8 @@ class TwinAdapter(RobotAdapter):
         self.plant_step = plant_step
         self.sensor = sensor or Sensor()
         self.arcos_commands = arcos_commands
+        self.servos: list[tuple[Servo, float] | None] = [None, None]  # (servo, its speed limit) per input
+        self.travelled = 0.0  # [m] the signed path length MOVE's servo measures, while one runs
 
     @classmethod
     def for_run(cls, desc) -> TwinAdapter:
@@ -72,8 +76,30 @@ class TwinAdapter(RobotAdapter):
         """Limit how fast input ``index`` speeds up (or, with ``decel``, slows down) [unit/s]; inf: at once."""
         setattr(self.ramps[index], "decel" if decel else "accel", rate if rate > 0 else math.inf)
 
+    def move(self, distance: float, speed_max: float) -> None:
+        """Translate ``distance`` [m] from here, at most ``speed_max`` [m/s] (ARCOS's MOVE)."""
+        self._servo(0, self.travelled + distance, speed_max)
+
+    def turn_to(self, heading: float, speed_max: float) -> None:
+        """Turn to the true heading ``heading`` [rad] (unwrapped: the way to it is the robot's to
+        take), at most ``speed_max`` [rad/s] (ARCOS's HEAD)."""
+        self._servo(1, heading, speed_max)
+
+    def _servo(self, index: int, target: float, speed_max: float) -> None:
+        if not isinstance(self.model, VelocityRobot):
+            raise ValueError("a position servo needs a velocity-input robot")
+        self.servos[index] = (Servo(target, SERVO_TOLERANCE[index]), speed_max)
+
+    def cancel(self, index: int) -> None:
+        """End input ``index``'s servo: the input goes back to following ``command``."""
+        self.servos[index] = None
+
+    def place(self, pose: Sequence[float]) -> None:
+        """Put the robot at the true pose (x [m], y [m], theta [rad]), its velocities kept."""
+        self.x = (float(pose[0]), float(pose[1]), float(pose[2]), *self.x[3:])
+
     def _ramped(self) -> bool:
-        return any(r.limited for r in self.ramps)
+        return any(r.limited for r in self.ramps) or self.servos != [None, None]
 
     def limits(self) -> tuple[float, float]:
         return self.model.limits()
@@ -88,5 +114,20 @@ class TwinAdapter(RobotAdapter):
 
     def _step(self, t: float, x: Vec, h: float) -> Vec:
         """x after h [s] from t: the inputs move along their ramps, the plant follows (one RK4 step)."""
-        self.u = tuple(r.toward(u, goal, h) for u, goal, r in zip(self.u, self.target, self.ramps))
-        return rk4(self.model.rhs, t, x, self.u, h)
+        self.u = tuple(r.toward(u, self._goal(i, x), h) for i, (u, r) in enumerate(zip(self.u, self.ramps)))
+        after = rk4(self.model.rhs, t, x, self.u, h)
+        if self.servos[0] is not None:
+            self.travelled += math.copysign(math.hypot(after[0] - x[0], after[1] - x[1]), after[3])
+        return after
+
+    def _goal(self, index: int, x: Vec) -> float:
+        """Where input ``index`` is headed: the command, or its servo's goal from where the robot
+        would come to rest were its input zeroed now."""
+        held = self.servos[index]
+        if held is None:
+            return self.target[index]
+        servo, speed_max = held
+        assert isinstance(self.model, VelocityRobot)  # _servo saw to it
+        position = self.travelled if index == 0 else x[2]
+        rest = position + x[3 + index] * self.model.time_constants()[index]
+        return servo.goal(rest, speed_max, min(self.ramps[index].decel, 1e9))

@@ -21,9 +21,20 @@ INT_MAX = 32767
 STALE_PARTIAL = 0.1  # [s] a packet whose next byte does not come within this is truncated
 
 # client -> robot command numbers (arcos-protocol.md section 3)
-PULSE, OPEN, CLOSE, POLLING, ENABLE, SETA, SETV, SETO = 0, 1, 2, 3, 4, 5, 6, 7
-SETRV, VEL, CONFIG, ENCODER, RVEL, SETRA, SONAR, STOP, VEL2 = 10, 11, 18, 19, 21, 23, 28, 29, 32
-IOREQUEST, HOSTBAUD, ESTOP, BATTERYINFO = 40, 50, 55, 62
+PULSE, OPEN, CLOSE, POLLING, ENABLE, SETA, SETV, SETO, MOVE, ROTATE = 0, 1, 2, 3, 4, 5, 6, 7, 8, 9
+SETRV, VEL, HEAD, DHEAD, CONFIG, ENCODER, SETRVDIR, RVEL, DCHEAD = 10, 11, 12, 13, 18, 19, 20, 21, 22
+SETRA, SONAR, STOP, VEL2 = 23, 28, 29, 32
+IOREQUEST, HOSTBAUD, ESTOP, BATTERYINFO, SIM_SET_POSE, SIM_RESET = 40, 50, 55, 62, 224, 225
+NAMES = {  # every command of arcos-protocol.md section 3, by number
+    0: "PULSE", 1: "OPEN", 2: "CLOSE", 3: "POLLING", 4: "ENABLE", 5: "SETA", 6: "SETV", 7: "SETO", 8: "MOVE",
+    9: "ROTATE", 10: "SETRV", 11: "VEL", 12: "HEAD", 13: "DHEAD", 15: "SAY", 17: "JOYINFO", 18: "CONFIG",
+    19: "ENCODER", 20: "SETRVDIR", 21: "RVEL", 22: "DCHEAD", 23: "SETRA", 26: "IMUREQUEST", 28: "SONAR",
+    29: "STOP", 30: "DIGOUT", 32: "VEL2", 33: "GRIPPER", 34: "ADSEL", 35: "GRIPPERVAL", 36: "GRIPPERPACREQUEST",
+    40: "IOREQUEST", 41: "PTUPOS", 42: "TTY2", 43: "GETAUX", 44: "BUMPSTALL", 45: "TCM2", 47: "JOYDRIVE",
+    49: "MOVINGBLINK", 50: "HOSTBAUD", 51: "AUX1BAUD", 52: "AUX2BAUD", 55: "ESTOP", 56: "ESTALL", 58: "GYRO",
+    62: "BATTERYINFO", 110: "LATVEL", 113: "LATACCEL", 224: "SIM_SET_POSE", 225: "SIM_RESET", 230: "SIM_LRF_ENABLE",
+    231: "SIM_LRF_SET_FOV_START", 232: "SIM_LRF_SET_FOV_END", 233: "SIM_LRF_SET_RES", 236: "SIM_CTRL",
+    237: "SIM_STAT", 238: "SIM_MESSAGE", 239: "SIM_EXIT", 250: "BATTEST", 253: "POWERONLIKE_RESET"}
 HOSTBAUD_CODES = {9600: 0, 19200: 1, 38400: 2, 57600: 3, 115200: 4}
 
 # the PatrolBot's SIP conversion factors (patrolbot-sh.p, arcos-protocol.md section 5)
@@ -33,7 +44,8 @@ TH_UNITS = 4096  # heading units per turn
 
 # robot -> client packet types
 SIP_STOPPED, SIP_MOVING, CONFIG_PACKET = 0x32, 0x33, 0x20
-REFUSAL = 0xEF  # ours (the twin's "one client at a time"): a C string; ARIA ignores unknown types
+# the identity a busy twin answers SYNC2 with: ARIA prints it, finds no parameters for it and gives up
+BUSY = ("hil twin is busy", "one client at a time", "refused")
 
 
 class PacketError(ValueError):
@@ -200,7 +212,8 @@ class Sip:
 
     x, y [mm] (15 bits on the wire), th [4096ths of a turn], left, right [mm/s], battery [0.1 V],
     stall_bumpers (bit 0 left stall, bit 8 right stall), flags (bit 0 motors enabled, bit 5
-    e-stop), rotvel [0.1 deg/s] or None when the SIP stops before field 19.
+    e-stop), rotvel [0.1 deg/s] or None when the SIP stops before field 19, control: the heading
+    servo's setpoint [4096ths of a turn] (ARIA's getControl).
     """
 
     x: int
@@ -213,11 +226,12 @@ class Sip:
     flags: int = 0
     rotvel: int | None = None
     moving: bool = False
+    control: int = 0  # the heading servo's setpoint [4096ths of a turn]
 
     def packet(self) -> Packet:
         """Fields 1-11 (no sonar), then 12-20 with the optional ones we know."""
         head = struct.pack("<HHhhhBHhHBB", self.x & 0x7FFF, self.y & 0x7FFF, _int16(self.th), _int16(self.left),
-                           _int16(self.right), self.battery & 0xFF, self.stall_bumpers & 0xFFFF, 0,
+                           _int16(self.right), self.battery & 0xFF, self.stall_bumpers & 0xFFFF, _int16(self.control),
                            self.flags & 0xFFFF, 0, 0)
         tail = b"" if self.rotvel is None else struct.pack("<HBBBHBhH", 0, 0, 0, 0, self.battery, 0,
                                                           _int16(self.rotvel), 0)
@@ -231,14 +245,14 @@ class Sip:
         if r.remaining() < 19:
             raise PacketError(f"SIP of {r.remaining()} bytes (at least 19)")
         x, y, th, left, right = r.read("H") & 0x7FFF, r.read("H") & 0x7FFF, r.read("h"), r.read("h"), r.read("h")
-        battery, stall, _control, flags, _compass = r.read("B"), r.read("H"), r.read("h"), r.read("H"), r.read("B")
+        battery, stall, control, flags, _compass = r.read("B"), r.read("H"), r.read("h"), r.read("H"), r.read("B")
         for _ in range(r.read("B")):  # sonar (index, range) pairs
             r.read("B"), r.read("H")
         rotvel = None
         if r.remaining() >= 10:  # fields 12-19: grip/anport, analog, digin, digout, battery x10, charge, rotvel
             r.read("H"), r.read("B"), r.read("B"), r.read("B"), r.read("H"), r.read("B")
             rotvel = r.read("h")
-        return cls(x, y, th, left, right, battery, stall, flags, rotvel, packet.id == SIP_MOVING)
+        return cls(x, y, th, left, right, battery, stall, flags, rotvel, packet.id == SIP_MOVING, control)
 
 
 def _int16(value: int) -> int:

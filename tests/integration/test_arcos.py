@@ -5,9 +5,11 @@ import json
 import signal
 import time
 
+import pytest
+
 from hil.cli.demo import free_port
 
-from .conftest import start, wait_running, wait_up
+from .conftest import sim_figures, start, wait_running, wait_up
 
 
 def start_twin(stop_all, *args):
@@ -24,6 +26,7 @@ def start_twin(stop_all, *args):
     raise AssertionError("hil twin did not start listening")
 
 
+@pytest.mark.serial  # its tracking error against the in-process twin's is a wall-clock figure
 def test_the_robot_agent_drives_the_twin_over_arcos_and_tracks_the_lemniscate(stop_all, pair):
     _, port = start_twin(stop_all, "--sip-cycle", "20")
     agents = pair("arcos1")
@@ -33,8 +36,12 @@ def test_the_robot_agent_drives_the_twin_over_arcos_and_tracks_the_lemniscate(st
     assert ctrl.returncode == 0, ctrl.stderr
     runs = json.loads(ctrl.stdout)["runs"]
     assert [r["mode"] for r in runs] == ["tt", "ca"]
-    for run in runs:
-        assert run["max_err_second_half"] <= 0.1, run
+    # the in-process twin as ARCOS serves it: its acceleration profile, SIP cycle and quantisation
+    local = sim_figures("ch5-lemniscate", "ca", [("T", 12.0), ("sensing", "arcos"), ("sip_period", 0.02)],
+                        zetas=[0.8])
+    for run, in_process in zip(runs, local):
+        print(run["mode"], run["max_err_second_half"] / in_process["max_err_second_half"])
+        assert run["max_err_second_half"] <= 1.5 * in_process["max_err_second_half"], (run, in_process)
         link = run["robot_link"]
         assert link["robot"] == "MobileSim Pioneer patrolbot-sh" and link["sip_cycle_ms"] == 20.0
         assert 450 <= link["sips"] <= 650 and link["dropped"] == {}  # 12 s at 20 ms

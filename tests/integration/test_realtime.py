@@ -25,7 +25,7 @@ def test_realtime_run_keeps_time_and_does_what_the_scheme_does():
         # the controller steps once per period (a state delayed past the run's end may go untaken)
         assert ls["control_updates"] == steps and steps - 0.01 * steps <= rt["control_updates"] <= steps
         assert rt["max_err_second_half"] <= 0.05
-        if rt["mode"] == "tt":
-            assert rt["tx_actuator"] == ls["tx_actuator"] == steps
+        if rt["mode"] == "tt":  # a command at every update
+            assert rt["tx_actuator"] == rt["control_updates"] and ls["tx_actuator"] == steps
         else:  # event-triggered in real time as in lockstep: a few per cent of the steps
             assert 0 < rt["tx_actuator"] <= 0.1 * steps and ls["tx_actuator"] <= 0.1 * steps

@@ -96,6 +96,10 @@ def test_bad_input_exits_2_names_the_value_and_writes_nothing(tmp_path, capsys, 
     (["twin", "--listen", "8101"], "'8101' is not HOST:PORT"),
     (["twin", "--sip-cycle", "0"], "'0': the SIP cycle is 1-255 ms"),
     (["twin", "--watchdog", "-2"], "'-2' must be a finite number of seconds"),
+    (["twin", "--max", "2200,0"], "'2200,0' is not two whole numbers 1-32767"),
+    (["twin", "--noise", "0.001,0.001"], "'0.001,0.001' is not five standard deviations"),
+    (["twin", "--noise", "0,0,nan,0,0"], "'0,0,nan,0,0'"),
+    (["twin", "--seed", "-1"], "'-1' is not a whole number"),
 ])
 def test_bad_robot_and_twin_arguments_exit_2_naming_the_value(capsys, args, message):
     with pytest.raises(SystemExit) as exc:

@@ -9,6 +9,7 @@ import time
 
 import pytest
 
+from hil.control import patrolbot
 from hil.control.models import VelocityRobot
 from hil.errors import ConfigError
 from robot_agent.adapters.arcos import ArcosAdapter, ArcosError, ArcosUrl, Odometry, RobotLost
@@ -263,8 +264,8 @@ def test_set_accelerations_sends_seta_and_setra_in_arcos_units(adapter):
     assert twin.accels == [[300, 300], [100, 100]]  # the PatrolBot's, from the start of the session
     a.set_accelerations((0.1, 0.2, math.radians(30), math.radians(40)))
     assert wait_for(lambda: twin.accels == [[100, 200], [30, 40]], 5)
-    a.set_accelerations((1e3,) * 4)
-    assert wait_for(lambda: twin.accels == [[P.INT_MAX] * 2] * 2, 5)
+    a.set_accelerations((1e3,) * 4)  # capped at CONFIG's tops, as ARIA caps them
+    assert wait_for(lambda: twin.accels == [[patrolbot.ACCEL_TOPS[0]] * 2, [patrolbot.ACCEL_TOPS[1]] * 2], 5)
 
 
 def test_a_run_with_arcos_sensing_gives_the_robot_its_accelerations(adapter):

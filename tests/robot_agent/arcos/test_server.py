@@ -2,6 +2,7 @@
 
 import math
 import socket
+import struct
 import time
 
 import pytest
@@ -10,7 +11,7 @@ from hil.control import patrolbot
 from hil.control.models import VelocityRobot
 from robot_agent.adapters.twin import TwinAdapter
 from robot_agent.arcos import packets as P
-from robot_agent.arcos.packets import Receiver, Sip
+from robot_agent.arcos.packets import Packet, Receiver, Sip
 from robot_agent.arcos.server import ArcosTwin, SessionEnded
 
 
@@ -151,6 +152,115 @@ def test_commands_before_open_are_ignored_and_close_ends_the_session(twin):
     connect(twin, 0.2)  # ready for the next client
 
 
+def drive(twin, until, t=0.0, step=0.02):
+    """Advance the twin to ``until`` [s] in SIP cycles, pulsing as a client does; the time reached."""
+    while t < until - 1e-9:
+        t = round(t + step, 9)
+        twin.advance(t)
+        twin.handle(cmd(P.PULSE), t)
+    return t
+
+
+def test_the_served_twin_moves_as_the_in_process_twin_to_within_arcos_quantisation():
+    """The same VEL/RVEL sequence at the same times: the robot agent's in-process twin with ARCOS's
+    sensing and actuation against the ARCOS-served one (arcos-protocol.md section 4.1's units). No
+    input reverses: a reversal's dwell at zero hangs on the sign of a rounding error (docs/arcos.md)."""
+    sequence = [(0.0, 300, 0), (1.0, 250, 20), (2.5, 400, 35), (4.0, 100, 45), (5.0, 150, 0), (6.0, 0, 0)]
+    local = TwinAdapter(VelocityRobot(), (0.0, 0.0, 0.0), sensor=patrolbot.Sensor("arcos", sip_period=0.02),
+                        arcos_commands=True)
+    a = patrolbot.ACCELERATIONS
+    for i, (up, down) in enumerate((a[:2], a[2:])):
+        local.set_ramp(i, up)
+        local.set_ramp(i, down, decel=True)
+    served = ArcosTwin(TwinAdapter(VelocityRobot(), (0.0, 0.0, 0.0)), sip_cycle=0.02, now=0.0)
+    connect(served)
+    t, worst = 0.0, [0.0, 0.0]
+    for at, vel, rvel in [*sequence, (7.0, 0, 0)]:
+        while t < at - 1e-9:
+            t = round(t + 0.02, 9)
+            local.advance(0.02)
+            served.advance(t)
+            served.handle(cmd(P.PULSE), t)
+            (x, y, th), _ = local.read()
+            sip = served.sip()
+            worst[0] = max(worst[0], abs(sip.x - x / patrolbot.MM), abs(sip.y - y / patrolbot.MM))
+            worst[1] = max(worst[1], abs(sip.th - th / P.ANGLE_CONV))
+        local.command((vel * patrolbot.MM, math.radians(rvel)))
+        served.handle(cmd(P.VEL, vel), t)
+        served.handle(cmd(P.RVEL, rvel), t)
+    assert worst[0] <= 1.0 and worst[1] <= 1.0, worst  # [mm], [4096ths of a turn]
+
+
+def test_vel_ends_a_move_and_rvel_a_heading_servo_each_on_its_own_input(twin):
+    connect(twin)
+    twin.handle(cmd(P.MOVE, 1000), 0.0)
+    twin.handle(cmd(P.HEAD, 90), 0.0)
+    t = drive(twin, 0.5)
+    twin.handle(cmd(P.VEL, 0), t)  # the MOVE ends; the heading servo goes on
+    assert twin.twin.servos[0] is None and twin.twin.servos[1] is not None
+    t = drive(twin, 4.0, t)
+    assert math.degrees(twin.odometry()[2]) == pytest.approx(90, abs=0.5)
+    twin.handle(cmd(P.ROTATE, 10), t)  # ROTATE is RVEL: the heading servo ends
+    assert twin.twin.servos[1] is None and twin.twin.target[1] == pytest.approx(math.radians(10))
+
+
+def test_position_commands_with_the_motors_off_are_dropped_and_enable_0_ends_the_servos(twin):
+    for n in (0, 1, 2):
+        twin.handle(cmd(n), 0.0)
+    twin.handle(cmd(P.OPEN, 1), 0.0)
+    for number in (P.MOVE, P.HEAD, P.DHEAD, P.DCHEAD):
+        twin.handle(cmd(number, 100), 0.0)
+    assert twin.counts["ignored_motors_off"] == 4 and twin.twin.servos == [None, None]
+    twin.handle(cmd(P.ENABLE, 1), 0.0)
+    twin.handle(cmd(P.MOVE, 100), 0.0)
+    twin.handle(cmd(P.ENABLE, 0), 0.1)
+    assert twin.twin.servos == [None, None]
+
+
+def test_dhead_turns_from_the_heading_now_and_dchead_from_the_setpoint(twin):
+    connect(twin)
+    twin.handle(cmd(P.DHEAD, 30), 0.0)
+    twin.handle(cmd(P.DCHEAD, 30), 0.0)  # the setpoint 30 moves to 60
+    t = drive(twin, 5.0)
+    assert math.degrees(twin.odometry()[2]) == pytest.approx(60, abs=0.5)
+    assert twin.sip().control == round(math.radians(60) / P.ANGLE_CONV)
+    twin.handle(cmd(P.HEAD, -170), t)  # the short way round, through 180
+    drive(twin, 10.0, t)
+    assert math.degrees(twin.odometry()[2]) == pytest.approx(-170, abs=0.5)
+
+
+def test_setrvdir_limits_each_direction(twin):
+    connect(twin)
+    twin.handle(cmd(P.SETRVDIR, 20), 0.0)  # counter-clockwise at most 20 deg/s
+    twin.handle(cmd(P.SETRVDIR, -1), 0.0)  # clockwise: 1 stands for 0
+    twin.handle(cmd(P.RVEL, 50), 0.0)
+    assert twin.twin.target[1] == pytest.approx(math.radians(20))
+    twin.handle(cmd(P.RVEL, -50), 0.0)
+    assert twin.twin.target[1] == 0.0
+
+
+def test_seto_sim_set_pose_and_sim_reset(twin):
+    connect(twin)
+    twin.handle(Packet(P.SETO, struct.pack("<Bhhh", P.INTARG, 1000, -200, 90)), 0.0)  # MobileSim's form
+    sip = sip_at(twin, 0.0)
+    assert (sip.x, sip.y, sip.th) == (1000, -200 & 0x7FFF, 1024)  # y in 15 bits
+    twin.handle(Packet(P.SIM_SET_POSE, struct.pack("<Biii", 0, 5000, 3000, 45)), 0.0)
+    assert twin.twin.x[:3] == pytest.approx((5.0, 3.0, math.radians(45)))
+    sip = sip_at(twin, 0.0)
+    assert (sip.x, sip.y, sip.th) == (1000, -200 & 0x7FFF, 1024)  # the odometry does not see the jump
+    twin.handle(cmd(P.SIM_RESET), 0.0)
+    sip = sip_at(twin, 0.0)
+    assert twin.twin.x[:3] == (0.0, 0.0, 0.0) and (sip.x, sip.y, sip.th) == (0, 0, 0)
+
+
+def test_unmodelled_commands_are_counted_by_number_and_change_nothing(twin):
+    connect(twin)
+    twin.handle(cmd(P.VEL, 200), 0.0)
+    for number in (P.SONAR, P.SONAR, 33, P.IOREQUEST):
+        assert twin.handle(cmd(number, 1), 0.0) == []
+    assert twin.unmodelled == {P.SONAR: 2, 33: 1, P.IOREQUEST: 1} and twin.twin.target == (0.2, 0.0)
+
+
 # -- over TCP ---------------------------------------------------------------------------------
 
 class Client:
@@ -201,31 +311,3 @@ def test_over_tcp_sips_come_every_cycle(served):
     sips = [p for p in client.packets(1.0) if p.id in (P.SIP_STOPPED, P.SIP_MOVING)]
     assert 35 <= len(sips) <= 51  # 20 ms cycle, never a burst
     client.sock.close()
-
-
-@pytest.mark.serial
-def test_over_tcp_the_watchdog_stops_the_robot_2_s_after_the_last_packet(served):
-    twin, port, _ = served
-    client = Client(port)
-    client.connect()
-    client.send(P.VEL, 300)
-    last = time.monotonic()
-    assert wait_for(lambda: twin.twin.target == (0.3, 0.0), 1.0)
-    stopped = wait_for(lambda: twin.twin.target == (0.0, 0.0), 3.0)
-    assert stopped is not None and 1.9 <= stopped - last <= 2.6
-
-
-def test_a_second_client_is_refused_and_a_vanished_one_frees_the_twin(served):
-    twin, port, server = served
-    first = Client(port)
-    first.connect()
-    second = Client(port)
-    [refusal] = second.packets(1.0)
-    assert refusal.id == P.REFUSAL and b"one client at a time" in refusal.payload
-    first.send(P.VEL, 300)
-    assert wait_for(lambda: twin.twin.target == (0.3, 0.0), 1.0)
-    first.sock.close()  # vanishes without CLOSE
-    assert wait_for(lambda: not twin.open and twin.twin.target == (0.0, 0.0), 1.0)
-    third = Client(port)
-    third.connect()
-    assert wait_for(lambda: twin.open, 1.0) and server.refused == 1
