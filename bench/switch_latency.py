@@ -30,6 +30,7 @@ from hil.cli import console
 from hil.cli.demo import free_port
 from hil.control.metrics import percentiles
 from hil.protocol import keys
+from hil.protocol.control import Answer, ChangeRequest
 from hil.transport.zenoh_session import answers
 
 HIL = [sys.executable, "-m", "hil.cli"]
@@ -65,14 +66,14 @@ def measure(session: zenoh.Session, robot_id: str, changes: int) -> None:
         t0 = time.monotonic()
         robot, *_ = console.read(session, robot_id)
         reads.append(time.monotonic() - t0)
-        request = {"op": "set", "from": robot["version"], "changes": {"zeta": 0.6 if i % 2 == 0 else 0.8},
-                   "expires": robot["now"] + console.SET_TIMEOUT}
+        request = ChangeRequest(from_version=robot["version"], changes={"zeta": 0.6 if i % 2 == 0 else 0.8},
+                                expires=robot["now"] + console.SET_TIMEOUT)
         t1 = time.monotonic()
-        (answer,) = answers(session, keys.channel(robot_id, "robot"), request, console.SET_TIMEOUT + 1)
+        (answer,) = answers(session, keys.channel(robot_id, "robot"), request, console.SET_TIMEOUT + 1, kind=Answer)
         t2 = time.monotonic()
-        assert answer["ok"], answer
+        assert answer.ok, answer
         agreements.append(t2 - t1)
-        while not console._in_force(console.read(session, robot_id), answer["version"], answer["step"]):
+        while not console.in_force(console.read(session, robot_id), answer.version, answer.step):
             time.sleep(0.01)
         starts.append(time.monotonic() - t2)
     print(f"{changes} changes of zeta during a real-time run (dt 20 ms):")

@@ -82,7 +82,7 @@ def change(session: zenoh.Session, robot_id: str, changes: dict) -> dict:
     deadline = time.monotonic() + wait
     while True:
         agents = read(session, robot_id)
-        if _in_force(agents, result["version"], result["step"]):
+        if in_force(agents, result["version"], result["step"]):
             return {**result, "agents": agents}
         if time.monotonic() > deadline:
             raise ConsoleError(f"robot {robot_id!r}: version {result['version']} was committed for step "
@@ -92,7 +92,7 @@ def change(session: zenoh.Session, robot_id: str, changes: dict) -> dict:
         time.sleep(0.1)
 
 
-def _in_force(agents: list[dict], version: int, step: int) -> bool:
+def in_force(agents: list[dict], version: int, step: int) -> bool:
     """The robot agent and a controller agent both run ``version`` since ``step``."""
     def running(role):
         return any(a.get("role") == role and a.get("version") == version and a.get("since_step") == step
