@@ -16,11 +16,13 @@ EQUIVALENCE = [("ch4-circle", "ca"), ("ch4-circle", "sc"), ("ch5-lemniscate", "c
 
 @pytest.mark.parametrize("scenario, mode", EQUIVALENCE)
 def test_lockstep_demo_equals_hil_sim(scenario, mode):
-    r = hil("demo", "--scenario", scenario, "--mode", mode, "--clock", "lockstep", "--json")
+    zetas = [0.8] if scenario == "ch5-lemniscate" else None  # one of its three: hil sim's tests sweep them
+    zeta = ["--zeta", "0.8"] if zetas else []
+    r = hil("demo", "--scenario", scenario, "--mode", mode, *zeta, "--clock", "lockstep", "--json")
     assert r.returncode == 0, r.stderr[-3000:]
     runs = json.loads(r.stdout)["runs"]
     assert all(run["clock"] == "lockstep" for run in runs)
-    assert_same_figures(runs, sim_figures(scenario, mode))
+    assert_same_figures(runs, sim_figures(scenario, mode, zetas=zetas))
     assert all(run["thesis"] for run in runs if "time-triggered" in run["label"])
 
 

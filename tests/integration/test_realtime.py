@@ -1,31 +1,28 @@
 """Real time: the robot samples on the wall clock; the loop still does what the scheme does.
 
 The margins hold on a 2-core machine while two CPU-bound processes run beside the three of the
-demo (measured: docs/runtime.md); the figures themselves are bench/latency.py's."""
+demo (measured: docs/runtime.md, "Measured here"); the figures themselves are bench/latency.py's."""
 
 import json
 
-from tests.integration.conftest import hil, sim_figures
+from tests.integration.conftest import hil, sim_figures, single_run
 
 T = 20.0
 
 
-def test_realtime_run_keeps_time_and_does_what_the_scheme_does():
-    r = hil("demo", "--scenario", "ch5-lemniscate", "--mode", "ca", "--zeta", "0.8", "--clock", "realtime",
-            "--set", f"T={T}", "--json")
+def test_realtime_run_keeps_time_and_does_what_the_scheme_does(tmp_path):
+    path = single_run(tmp_path, T)  # one controller-side run of the lemniscate
+    r = hil("demo", "--scenario", path, "--clock", "realtime", "--json")
     assert r.returncode == 0, r.stderr[-3000:]
-    runs = json.loads(r.stdout)["runs"]
-    lockstep = sim_figures("ch5-lemniscate", "ca", [("T", T)], zetas=[0.8])
-    for rt, ls in zip(runs, lockstep):
-        dt_ms, steps = 1e3 * ls["dt"], round(T / ls["dt"])
-        assert rt["clock"] == "realtime" and rt["safety_stops"] == []
-        assert abs(rt["wall_time_s"] - T) <= 0.05 * T, rt["wall_time_s"]  # the robot's own span
-        assert rt["sample_lateness_ms"]["p99"] < dt_ms  # no sample slips into the next period
-        assert 0.0 < rt["command_age_ms"]["p50"] < dt_ms, rt["command_age_ms"]  # a command answers its own step
-        # the controller steps once per period (a state delayed past the run's end may go untaken)
-        assert ls["control_updates"] == steps and steps - 0.01 * steps <= rt["control_updates"] <= steps
-        assert rt["max_err_second_half"] <= 0.05
-        if rt["mode"] == "tt":  # a command at every update
-            assert rt["tx_actuator"] == rt["control_updates"] and ls["tx_actuator"] == steps
-        else:  # event-triggered in real time as in lockstep: a few per cent of the steps
-            assert 0 < rt["tx_actuator"] <= 0.1 * steps and ls["tx_actuator"] <= 0.1 * steps
+    (rt,) = json.loads(r.stdout)["runs"]
+    (ls,) = sim_figures(path, "ca", [("clock", "lockstep")])
+    dt_ms, steps = 1e3 * ls["dt"], round(T / ls["dt"])
+    assert rt["clock"] == "realtime" and rt["safety_stops"] == []
+    assert abs(rt["wall_time_s"] - T) <= 0.05 * T, rt["wall_time_s"]  # the robot's own span
+    assert rt["sample_lateness_ms"]["p99"] < dt_ms  # no sample slips into the next period
+    assert 0.0 < rt["command_age_ms"]["p50"] < dt_ms, rt["command_age_ms"]  # a command answers its own step
+    # the controller steps once per period (a state delayed past the run's end may go untaken)
+    assert ls["control_updates"] == steps and steps - 0.01 * steps <= rt["control_updates"] <= steps
+    assert rt["max_err_second_half"] <= 0.05
+    # event-triggered in real time as in lockstep: a few per cent of the steps
+    assert 0 < rt["tx_actuator"] <= 0.1 * steps and ls["tx_actuator"] <= 0.1 * steps

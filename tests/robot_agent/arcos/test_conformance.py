@@ -308,7 +308,6 @@ def test_2_1_a_second_client_is_told_the_twin_is_busy_and_the_first_keeps_its_ro
     client.send(command(VEL, 0))
 
 
-@pytest.mark.serial
 def test_2_3_the_watchdog_stops_the_robot_2_s_after_the_last_packet_and_a_packet_revives_it(client):
     client.send(command(VEL, 300))
     client.sip_when(lambda s: s.v >= 0.29, 4.0)
