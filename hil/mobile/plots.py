@@ -57,14 +57,7 @@ def _errors(results, path):
     for i, r in enumerate(results):
         for ax, e in zip(axes, r.robot.errors()):
             ax.plot(r.robot.t, e, lw=1, color=_colour(i), label=_name(r))
-    for ax, lab in zip(axes, ("e_x [m]", "e_y [m]", "e_theta [rad]")):
-        ax.set_ylabel(lab)
-        ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("t [s]")
-    axes[0].legend(fontsize=7)
-    axes[0].set_title("Tracking errors")
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    return path
+    return _time_axes(fig, axes, ("e_x [m]", "e_y [m]", "e_theta [rad]"), "Tracking errors", path)
 
 
 def _controls(results, path):
@@ -76,12 +69,17 @@ def _controls(results, path):
             ax.plot(r.robot.t, [u[j] for u in r.robot.u], color=_colour(i), label=_name(r), **style)
     velocity = results[0].descriptor.plant["model"] == "velocity"
     labels = ("v_in [m/s]", "w_in [rad/s]") if velocity else ("tau_r [N m]", "tau_l [N m]")
+    return _time_axes(fig, axes, labels, "Applied control signals: event-triggered (steps) and time-triggered", path)
+
+
+def _time_axes(fig, axes, labels, title, path):
+    """Stacked axes over time: each its label and a grid, the legend and the title on the first; saved."""
     for ax, lab in zip(axes, labels):
         ax.set_ylabel(lab)
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("t [s]")
     axes[0].legend(fontsize=7)
-    axes[0].set_title("Applied control signals: event-triggered (steps) and time-triggered")
+    axes[0].set_title(title)
     fig.savefig(path, dpi=110, bbox_inches="tight")
     return path
 

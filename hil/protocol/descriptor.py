@@ -131,6 +131,16 @@ class SensingKeys(Model):
         return Sensor(self.sensing, self.sensor_noise, seed, self.sip_period, self.odometry_drift)
 
 
+def _tagged(name: str, tag: str, value: Any, models: dict, suffix: str) -> None:
+    """Check a table that names its model by ``tag`` (``plant.model``, ``reference.kind``): the
+    model is one of ``models`` and the other keys are its fields; ValueError names the key."""
+    kind = value.get(tag) if isinstance(value, dict) else None
+    if kind not in models:
+        raise ValueError(f"{name}.{tag}={kind!r} is not one of {', '.join(models)}")
+    validate(models[kind], {k: v for k, v in value.items() if k != tag}, unknown=name, path=f"{name}.",
+             suffix=f" {suffix}{kind!r}")
+
+
 class RunDescriptor(TriggerKeys, SensingKeys):
     """One run. Units: seconds, metres, radians; gains as diagonals (each field's description)."""
 
@@ -214,21 +224,13 @@ class RunDescriptor(TriggerKeys, SensingKeys):
     @field_validator("plant")
     @classmethod
     def _plant(cls, value):
-        kind = value.get("model") if isinstance(value, dict) else None
-        if kind not in PLANT_MODELS:
-            raise ValueError(f"plant.model={kind!r} is not one of {', '.join(PLANT_MODELS)}")
-        validate(PLANT_MODELS[kind], {k: v for k, v in value.items() if k != "model"}, unknown="plant",
-                 path="plant.", suffix=f" for model {kind!r}")
+        _tagged("plant", "model", value, PLANT_MODELS, "for model ")
         return dict(value)
 
     @field_validator("reference")
     @classmethod
     def _reference(cls, value):
-        kind = value.get("kind") if isinstance(value, dict) else None
-        if kind not in REFERENCE_MODELS:
-            raise ValueError(f"reference.kind={kind!r} is not one of {', '.join(REFERENCE_MODELS)}")
-        validate(REFERENCE_MODELS[kind], {k: v for k, v in value.items() if k != "kind"}, unknown="reference",
-                 path="reference.", suffix=f" for {kind!r}")
+        _tagged("reference", "kind", value, REFERENCE_MODELS, "for ")
         if value.get("through_start") and {"centre", "phase"} & set(value):
             raise ValueError("reference.through_start = true places the circle itself: drop centre and phase")
         return dict(value)
