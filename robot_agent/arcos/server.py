@@ -22,7 +22,7 @@ import struct
 import threading
 import time
 from collections import Counter, deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from hil.control import patrolbot
@@ -166,9 +166,10 @@ class ArcosTwin:
         return []
 
     # -- what the robot reports ---------------------------------------------------------------
-    def odometry(self) -> tuple[float, float, float]:
-        """The pose (x [m], y [m], theta [rad]) the odometry reads: the true pose seen from the origin."""
-        (x, y, th), _ = self.twin.read()
+    def odometry(self, pose: Sequence[float] | None = None) -> tuple[float, float, float]:
+        """The pose (x [m], y [m], theta [rad]) the odometry reads: the sensed pose (default: a read
+        now) seen from the origin."""
+        x, y, th = self.twin.read()[0] if pose is None else pose
         x0, y0, th0 = self._origin
         c, s = math.cos(th0), math.sin(th0)
         return c * (x - x0) + s * (y - y0), -s * (x - x0) + c * (y - y0), math.remainder(th - th0, 2 * math.pi)
@@ -182,8 +183,8 @@ class ArcosTwin:
 
     def sip(self) -> Sip:
         """The SIP of the robot now, in ARCOS units."""
-        x, y, heading = self.odometry()
-        _, (v, w) = self.twin.read()
+        pose, (v, w) = self.twin.read()  # one reading (with --noise, one draw) for the whole SIP
+        x, y, heading = self.odometry(pose)
         left, right = patrolbot.wheel_speeds(v, w)
         rotvel = round(math.degrees(patrolbot.from_wheels(left, right)[1]) * 10)  # as the wheels give it
         servo = self.twin.servos[1]
