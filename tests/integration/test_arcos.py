@@ -4,6 +4,7 @@ and ``hil controller`` over Zenoh, in real time, as with a PatrolBot."""
 import json
 import signal
 import time
+from importlib import resources
 
 import pytest
 
@@ -26,26 +27,33 @@ def start_twin(stop_all, *args):
     raise AssertionError("hil twin did not start listening")
 
 
+def _lemniscate_ca(tmp_path):
+    """ch5-lemniscate's controller-side run at zeta = 0.8 alone (without its baseline and other zetas)."""
+    text = resources.files("hil.scenarios").joinpath("ch5-lemniscate.toml").read_text()
+    path = tmp_path / "ch5-lemniscate-ca.toml"
+    run = '[[runs]]\nlabel = "5.3 controller-side"\nmode = "ca"\nzeta = 0.8\n'
+    path.write_text(text[:text.index("[[runs]]")] + run)
+    return str(path)
+
+
 @pytest.mark.serial  # its tracking error against the in-process twin's is a wall-clock figure
-def test_the_robot_agent_drives_the_twin_over_arcos_and_tracks_the_lemniscate(stop_all, pair):
+def test_the_robot_agent_drives_the_twin_over_arcos_and_tracks_the_lemniscate(stop_all, pair, tmp_path):
     _, port = start_twin(stop_all, "--sip-cycle", "20")
     agents = pair("arcos1")
-    robot = agents.robot("--robot", f"arcos+tcp://127.0.0.1:{port}", "--runs", "2")
-    ctrl = agents.run_controller("--scenario", "ch5-lemniscate", "--clock", "realtime", "--mode", "ca",
-                                 "--zeta", "0.8", "--set", "T=12", "--json")
+    robot = agents.robot("--robot", f"arcos+tcp://127.0.0.1:{port}", "--runs", "1")
+    scenario = _lemniscate_ca(tmp_path)
+    ctrl = agents.run_controller("--scenario", scenario, "--clock", "realtime", "--set", "T=12", "--json")
     assert ctrl.returncode == 0, ctrl.stderr
-    runs = json.loads(ctrl.stdout)["runs"]
-    assert [r["mode"] for r in runs] == ["tt", "ca"]
+    (run,) = json.loads(ctrl.stdout)["runs"]
     # the in-process twin as ARCOS serves it: its acceleration profile, SIP cycle and quantisation
-    local = sim_figures("ch5-lemniscate", "ca", [("T", 12.0), ("sensing", "arcos"), ("sip_period", 0.02)],
-                        zetas=[0.8])
-    for run, in_process in zip(runs, local):  # ca: 1.34 x alone, 1.57-1.68 x beside two CPU-bound processes
-        print(run["mode"], run["max_err_second_half"] / in_process["max_err_second_half"])
-        assert run["max_err_second_half"] <= 2.0 * in_process["max_err_second_half"], (run, in_process)
-        link = run["robot_link"]
-        assert link["robot"] == "MobileSim Pioneer patrolbot-sh" and link["sip_cycle_ms"] == 20.0
-        assert 450 <= link["sips"] <= 650 and link["dropped"] == {}  # 12 s at 20 ms
-    assert runs[1]["tx_actuator"] < runs[0]["tx_actuator"]
+    (in_process,) = sim_figures(scenario, "ca", [("T", 12.0), ("sensing", "arcos"), ("sip_period", 0.02)])
+    ratio = run["max_err_second_half"] / in_process["max_err_second_half"]
+    print(f"tracking error over ARCOS / in process: {ratio:.2f}")
+    assert ratio <= 1.5, (run, in_process)  # 1.07-1.09 alone, 0.79-1.06 beside two CPU-bound processes
+    link = run["robot_link"]
+    assert link["robot"] == "MobileSim Pioneer patrolbot-sh" and link["sip_cycle_ms"] == 20.0
+    assert 450 <= link["sips"] <= 650 and link["dropped"] == {}  # 12 s at 20 ms
+    assert run["tx_actuator"] < 0.5 * 600  # events, not every one of the 600 steps
     assert robot.wait(timeout=20) == 0
 
 

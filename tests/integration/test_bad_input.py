@@ -20,7 +20,7 @@ def test_bad_payloads_are_dropped_counted_and_change_nothing(stop_all):
     robot = start("robot", "--id", "bad", "--listen", robot_ep, "--connect", inj_ep)
     stop_all.append(robot)
     r = hil("controller", "--id", "bad", "--scenario", "ch5-lemniscate", "--mode", "ca", "--zeta", "0.8",
-            "--json", "--connect", robot_ep, "--connect", inj_ep)
+            "--set", "T=20", "--json", "--connect", robot_ep, "--connect", inj_ep)
     assert r.returncode == 0, r.stderr[-3000:]
     runs = json.loads(r.stdout)["runs"]
     assert robot.poll() is None  # still serving
@@ -35,4 +35,4 @@ def test_bad_payloads_are_dropped_counted_and_change_nothing(stop_all):
             assert drops.get("misshapen field", 0) > 0, (side, drops)
             assert drops.get("not msgpack", 0) + drops.get("not a map", 0) > 0, (side, drops)
         assert math.isfinite(run["l2_u"])
-    assert_same_figures(runs, sim_figures("ch5-lemniscate", "ca", zetas=[0.8]), drops_may_differ=True)
+    assert_same_figures(runs, sim_figures("ch5-lemniscate", "ca", [("T", 20.0)], zetas=[0.8]), drops_may_differ=True)

@@ -14,6 +14,7 @@ from tests.waiting import until
 EQUIVALENCE = [("ch4-circle", "ca"), ("ch4-circle", "sc"), ("ch5-lemniscate", "ca"), ("ch5-predictor-circle", "sc")]
 
 
+@pytest.mark.long
 @pytest.mark.parametrize("scenario, mode", EQUIVALENCE)
 def test_lockstep_demo_equals_hil_sim(scenario, mode):
     zetas = [0.8] if scenario == "ch5-lemniscate" else None  # one of its three: hil sim's tests sweep them
@@ -39,10 +40,12 @@ def test_lockstep_equals_hil_sim_with_arcos_sensing_noise_and_the_robust_forms(s
 def test_robot_and_controller_started_by_hand_equal_hil_sim(pair):
     agents = pair("hand")
     robot = agents.robot()
-    for scenario, mode in (("ch4-circle", "sc"), ("ch5-lemniscate", "ca")):  # one robot agent serves each in turn
-        r = agents.run_controller("--scenario", scenario, "--mode", mode, "--json")
+    # one robot agent serves each in turn (10 s of each: the demo's tests run them whole)
+    for scenario, mode, zetas in (("ch4-circle", "sc", None), ("ch5-lemniscate", "ca", [0.8])):
+        zeta = ["--zeta", "0.8"] if zetas else []
+        r = agents.run_controller("--scenario", scenario, "--mode", mode, *zeta, "--set", "T=10", "--json")
         assert r.returncode == 0, r.stderr[-3000:]
-        assert_same_figures(json.loads(r.stdout)["runs"], sim_figures(scenario, mode))
+        assert_same_figures(json.loads(r.stdout)["runs"], sim_figures(scenario, mode, [("T", 10.0)], zetas))
     assert robot.poll() is None
 
 

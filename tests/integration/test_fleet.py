@@ -26,21 +26,25 @@ def _without_processes(runs):
     return [{k: v for k, v in run.items() if k != "processes"} for run in runs]
 
 
+@pytest.mark.long
 def test_ch6_consensus_over_zenoh_gives_the_figures_of_hil_sim_per_agent_and_in_one_process():
-    sim = _figures("sim", "ch6-consensus")
-    per_agent = _figures("fleet", "run", "ch6-consensus", "--port", str(free_port()))
-    one = _figures("fleet", "run", "ch6-consensus", "--processes", "1", "--port", str(free_port()))
+    short = ("--set", "T=10")  # a third of the scenario: the in-process tests run it whole
+    sim = _figures("sim", "ch6-consensus", *short)
+    per_agent = _figures("fleet", "run", "ch6-consensus", *short, "--port", str(free_port()))
+    one = _figures("fleet", "run", "ch6-consensus", *short, "--processes", "1", "--port", str(free_port()))
     assert [r["processes"] for r in per_agent] == [5] * 3 and [r["processes"] for r in one] == [1] * 3
     assert _without_processes(per_agent) == sim and _without_processes(one) == sim
 
 
+@pytest.mark.long
 def test_under_loss_on_every_link_the_zenoh_fleet_is_the_simulated_one_and_reports_the_drops():
-    args = ("--mode", "ca", "--set", 'netem="loss 10%"', "--seed", "5")
+    args = ("--mode", "ca", "--set", 'netem="loss 10%"', "--set", "T=10", "--seed", "5")
+    steps = 500  # 10 s at 20 ms
     sim = _figures("sim", "ch6-formation", *args)
     over = _figures("fleet", "run", "ch6-formation", *args, "--processes", "3", "--port", str(free_port()))
     assert _without_processes(over) == sim
     for run in over:
-        assert not run["diverged"] and all(100 < link["dropped"] < 200 for link in run["links"])
+        assert not run["diverged"] and all(0.06 * steps < link["dropped"] < 0.14 * steps for link in run["links"])
 
 
 @pytest.fixture

@@ -4,6 +4,7 @@ import json
 import signal
 import time
 
+import pytest
 import zenoh
 
 from hil.cli import console
@@ -61,6 +62,7 @@ def _settled(pair, version):
         until(lambda: settled(session), 60, f"version {version} in force on both agents")
 
 
+@pytest.mark.long
 def test_switches_take_effect_at_one_step_on_both_agents_and_come_per_phase(pair, tmp_path):
     p = pair("live")
     robot = p.robot()
@@ -152,6 +154,7 @@ def test_switches_take_effect_at_one_step_on_both_agents_and_come_per_phase(pair
                                   "usage_sensor_pct", "usage_actuator_pct", "max_err_second_half")})
 
 
+@pytest.mark.long
 def test_a_lockstep_run_switched_live_gives_the_simulator_s_figures_for_the_same_steps(pair, tmp_path):
     from hil import scenarios
     from hil.mobile import sim
@@ -159,7 +162,7 @@ def test_a_lockstep_run_switched_live_gives_the_simulator_s_figures_for_the_same
 
     p = pair("lockswitch")
     p.robot()
-    path = single_run(tmp_path, 400.0, name="long")
+    path = single_run(tmp_path, 200.0, name="long")  # long enough to be switched twice beside a loaded CPU
     ctrl = p.controller("--scenario", path, "--clock", "lockstep", "--json")
     wait_running(p.id, p.endpoint)
     changes = {}

@@ -5,11 +5,14 @@ demo (measured: docs/runtime.md, "Measured here"); the figures themselves are be
 
 import json
 
+import pytest
+
 from tests.integration.conftest import hil, sim_figures, single_run
 
 T = 20.0
 
 
+@pytest.mark.long
 def test_realtime_run_keeps_time_and_does_what_the_scheme_does(tmp_path):
     path = single_run(tmp_path, T)  # one controller-side run of the lemniscate
     r = hil("demo", "--scenario", path, "--clock", "realtime", "--json")

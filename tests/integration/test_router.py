@@ -2,9 +2,12 @@
 
 import json
 
+import pytest
+
 from tests.integration.conftest import assert_same_figures, endpoint, hil, sim_figures, single_run, start, wait_running
 
 
+@pytest.mark.long
 def test_agents_run_through_a_router_and_status_lists_both(stop_all, tmp_path):
     ep = endpoint()
     client = ["--zenoh-mode", "client", "--connect", ep]
@@ -26,9 +29,10 @@ def test_agents_run_through_a_router_and_status_lists_both(stop_all, tmp_path):
     _out, err = ctrl.communicate(timeout=60)
     assert ctrl.returncode == 0, err[-2000:]
 
-    r = hil("controller", "--id", "via", "--scenario", "ch4-circle", "--mode", "ca", "--json", *client)
+    r = hil("controller", "--id", "via", "--scenario", "ch4-circle", "--mode", "ca", "--set", "T=10", "--json",
+            *client)
     assert r.returncode == 0, r.stderr[-2000:]
-    assert_same_figures(json.loads(r.stdout)["runs"], sim_figures("ch4-circle", "ca"))
+    assert_same_figures(json.loads(r.stdout)["runs"], sim_figures("ch4-circle", "ca", [("T", 10.0)]))
     r = hil("status", "--json", "--connect", ep)
     (robot_agent,) = [a for a in json.loads(r.stdout)["agents"] if a["role"] == "robot"]
     assert robot_agent["state"] == "idle" and robot_agent["last"]["tx_sensor"] > 0

@@ -38,6 +38,7 @@ def test_loss_on_both_channels_is_reported_and_the_loop_stays_bounded():
         assert lossy["max_err_second_half"] <= 0.1 and clean["max_err_second_half"] <= 0.1
 
 
+@pytest.mark.long
 def test_the_predictor_with_measured_ages_handles_jitter():
     jitter = [("netem_sc", "delay 100ms 20ms"), ("netem_ca", "delay 100ms 20ms")]  # 0.2 s round trip
     errors = {}

@@ -4,7 +4,9 @@ import sys
 
 import pytest
 
+from hil import scenarios
 from hil.cli import main
+from hil.strict_feedback import benchmark
 
 
 def _hil(*args):
@@ -176,8 +178,8 @@ def test_sim_runs_a_benchmark_in_table_2_1_s_layout_and_as_json(tmp_path):
     assert table.returncode == 0, table.stderr
     lines = table.stdout.splitlines()
     events = next(i for i, line in enumerate(lines) if line.startswith("#Events/transmissions"))
-    full = json.loads(_hil("sim", "ch2-manipulator", "--json").stdout)["runs"]
-    assert lines[events].split()[1] == str(full[0]["events"]) and lines[events + 1].split()[:2] == ["thesis", "273"]
+    first = benchmark.simulate_run(scenarios.load("ch2-manipulator").runs[0]).figures
+    assert lines[events].split()[1] == str(first["events"]) and lines[events + 1].split()[:2] == ["thesis", "273"]
     runs = json.loads(_hil("sim", "ch2-manipulator", "--set", "T=2", "--json").stdout)["runs"]
     assert [r["scheme"] for r in runs] == ["etsmc", "xing-fixed", "xing-relative", "xing-switching"] + ["etac"] * 4
     assert runs[-1]["diverged"] is True and runs[-1]["stabilization_error"] > 100 and runs[0]["thesis"] == {}

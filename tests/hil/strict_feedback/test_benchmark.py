@@ -40,6 +40,7 @@ def test_ch2_the_proposed_scheme_beats_etsmc_and_needs_its_compensation_under_de
     assert all(not f["diverged"] for label, f in figures.items() if label != "proposed, tau = 0.1, no compensation")
 
 
+@pytest.mark.long
 def test_ch3_needs_under_10_percent_of_the_time_triggered_events_and_the_predictor_helps(ch3):
     figures = ch3[1]
     tt = figures["time-triggered, unknown parameters"]["events"]
@@ -53,7 +54,8 @@ def test_ch3_needs_under_10_percent_of_the_time_triggered_events_and_the_predict
     assert figures["3.2, unknown parameters, tau = 0"]["projection_steps"] == 0
 
 
-def test_the_figures_carry_the_robot_runs_keys_and_the_benchmark_s(ch2, ch3):
+def test_the_figures_carry_the_robot_runs_keys_and_the_benchmark_s(ch2):
+    ch3 = _run_all("ch3-cylindrical", [("T", 1.0)])  # the keys: a second of each run will do
     robot_keys = {"scenario", "label", "mode", "zeta", "uncertainty", "compensation", "sensor_trigger", "clock", "T",
                   "dt", "seed", "delay_sc", "delay_ca", "control_updates", "tx_sensor", "tx_actuator",
                   "usage_sensor_pct", "usage_actuator_pct", "saving_sensor_pct", "saving_actuator_pct",
@@ -138,6 +140,7 @@ NOISY_RUNS = {"ch2-manipulator": ("proposed, tau = 0.1", 20.0),
               "ch3-cylindrical": ("3.2, unknown parameters, tau = 0", 12.0)}
 
 
+@pytest.mark.long
 @pytest.mark.parametrize("name", ["ch2-manipulator", "ch3-cylindrical"])
 def test_under_noise_the_robust_form_fires_far_less_and_a_zero_margin_is_the_thesis(name):
     label, T = NOISY_RUNS[name]

@@ -59,6 +59,7 @@ def test_v_dot_is_below_the_bound_wherever_j_is_not_positive():
     assert checked > 0.9 * len(r.t)
 
 
+@pytest.mark.long
 def test_the_predictor_stabilises_at_tau_0_1_where_the_delayed_state_alone_does_not():
     with_predictor = _run(0.05, 0.05, T=25.0)[1]
     without = _run(0.05, 0.05, T=25.0, predictor=False)[1]
