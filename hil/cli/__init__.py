@@ -10,10 +10,10 @@ import signal
 import sys
 from collections.abc import Sequence
 
-from hil.cli import agents, console, demo, fleet, router, sim
+from hil.cli import agents, console, demo, fleet, router, secure, sim
 from hil.errors import ConfigError
 
-GROUPS = (sim, agents, demo, console, fleet, router)
+GROUPS = (sim, agents, demo, console, fleet, router, secure)
 
 
 def build_parser() -> argparse.ArgumentParser:

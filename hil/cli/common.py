@@ -191,14 +191,16 @@ def robot_id_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--id", type=robot_id, default="r1", help="the robot's id, the namespace of its keys (default r1)")
 
 
-def zenoh_client(p: argparse.ArgumentParser) -> None:
-    """The Zenoh options of a program that connects to the agents (default: the local robot agent's)."""
-    zenoh_session.add_arguments(p, connect=[LOCAL])
+def zenoh_client(p: argparse.ArgumentParser, role: str = "operator") -> None:
+    """The Zenoh options of a program that connects to the agents (default: the local robot agent's),
+    presenting ``role``'s certificate under ``--secure``."""
+    zenoh_session.add_arguments(p, connect=[LOCAL], role=role)
 
 
 def zenoh_server(p: argparse.ArgumentParser) -> None:
-    """The Zenoh options of a program the others connect to (default: it listens locally)."""
-    zenoh_session.add_arguments(p, listen=[LOCAL])
+    """The Zenoh options of the robot agent, which the others connect to (default: it listens
+    locally) and which enforces the access control under ``--secure``."""
+    zenoh_session.add_arguments(p, listen=[LOCAL], role="robot-{id}", guarded=True)
 
 
 def run_options(p: argparse.ArgumentParser, modes: tuple[str, ...] = MODES) -> None:

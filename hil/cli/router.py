@@ -35,7 +35,8 @@ def main(conf: zenoh.Config, stop: threading.Event | None = None) -> int:
 
 def register(sub) -> None:
     router = sub.add_parser("router", help="a Zenoh router for agents that cannot reach each other directly")
-    zenoh_session.add_arguments(router, listen=[f"tcp/0.0.0.0:{zenoh_session.DEFAULT_PORT}"], modes=())
+    zenoh_session.add_arguments(router, listen=[f"tcp/127.0.0.1:{zenoh_session.DEFAULT_PORT}"], modes=(),
+                                role="router", guarded=True)
     router.set_defaults(func=cmd_router, agent=True)
 
 

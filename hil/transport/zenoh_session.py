@@ -27,9 +27,12 @@ DEFAULT_PORT = 7447
 
 
 def add_arguments(parser: argparse.ArgumentParser, listen: list[str] | None = None,
-                  connect: list[str] | None = None, modes: tuple[str, ...] = ("peer", "client")) -> None:
+                  connect: list[str] | None = None, modes: tuple[str, ...] = ("peer", "client"),
+                  role: str = "operator", guarded: bool = False) -> None:
     """Add the Zenoh options, with the program's default endpoints (and no ``--zenoh-mode`` if
-    the program has one mode, as ``hil router``)."""
+    the program has one mode, as ``hil router``), and the security options: ``--secure DIR`` (mutual
+    TLS with ``role``'s certificate, ``{id}`` standing for ``--id``; a ``guarded`` program, which
+    others command, also enforces the access control) and, for a guarded program, ``--insecure``."""
     g = parser.add_argument_group("zenoh")
     if modes:
         g.add_argument("--zenoh-mode", choices=modes, help="Zenoh session mode (default peer)")
@@ -42,7 +45,17 @@ def add_arguments(parser: argparse.ArgumentParser, listen: list[str] | None = No
     g.add_argument("--cfg", action="append", default=[], metavar="KEY:VALUE",
                    help="any Zenoh configuration key, with a JSON5 value, e.g. transport/link/tx/lease:1000")
     g.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh configuration file")
-    parser.set_defaults(_default_listen=listen or [], _default_connect=connect or [])
+    sec = parser.add_argument_group("security (docs/security.md)")
+    sec.add_argument("--secure", metavar="DIR", help="mutual TLS on tls/ endpoints with the certificates of DIR "
+                     f"(hil secure init), presenting the role's (default {role})"
+                     + ("; enforces the access control of DIR's roles" if guarded else ""))
+    sec.add_argument("--role", help=f"the certificate of DIR to present (default {role})")
+    if guarded:
+        sec.add_argument("--insecure", action="store_true",
+                         help="listen off loopback without --secure: anyone who reaches the port may command "
+                         "the robot (closed lab networks only)")
+    parser.set_defaults(_default_listen=listen or [], _default_connect=connect or [], _role=role,
+                        _guarded=guarded)
 
 
 def config(args: argparse.Namespace) -> zenoh.Config:
@@ -75,12 +88,58 @@ def config(args: argparse.Namespace) -> zenoh.Config:
         if not sep or not key:
             raise ConfigError(f"--cfg {item!r} is not of the form KEY:VALUE")
         settings.append((key, value))
+    _endpoints(args, settings)
     for key, value in settings:
         try:
             conf.insert_json5(key, value)
         except Exception as exc:
             raise ConfigError(f"Zenoh configuration {key}={value}: {exc}") from None
+    if getattr(args, "secure", None):
+        _secure(args, conf)
     return conf
+
+
+def _endpoints(args: argparse.Namespace, settings: list[tuple[str, str]]) -> None:
+    """Endpoints as security asks: with ``--secure`` the defaults become tls/ and a given tcp/ one is
+    refused; without it, a guarded program listens off loopback only with ``--insecure``."""
+    secure = getattr(args, "secure", None)
+    last = {key: i for i, (key, _) in enumerate(settings)}  # the value in force of each key
+    for key in ("listen/endpoints", "connect/endpoints"):
+        if key not in last:
+            continue
+        i, value = last[key], settings[last[key]][1]
+        endpoints = json.loads(value)
+        given = (args.listen if key.startswith("listen") else args.connect) is not None
+        if secure and not given:
+            endpoints = ["tls/" + e.partition("/")[2] if e.startswith("tcp/") else e for e in endpoints]
+            settings[i] = (key, json.dumps(endpoints))
+        if secure and given:
+            plain = [e for e in endpoints if not e.startswith("tls/")]
+            if plain:
+                raise ConfigError(f"{plain[0]!r}: with --secure every endpoint is tls/ (e.g. tls/"
+                                  f"{plain[0].partition('/')[2]})")
+        if not secure and key.startswith("listen") and args._guarded and not getattr(args, "insecure", False):
+            from hil.transport import security
+
+            exposed = security.check_loopback(endpoints)
+            if exposed:
+                raise ConfigError(f"listening on {exposed[0]!r}, off loopback, needs --secure DIR (mutual TLS and "
+                                  "access control; hil secure init) or --insecure (anyone who reaches the port "
+                                  "may command the robot)")
+
+
+def _secure(args: argparse.Namespace, conf: zenoh.Config) -> None:
+    """Mutual TLS with the role's certificate; a guarded program also enforces the access control
+    of the robot ids it serves (a robot agent: its own; a router: every id of the folder). A robot
+    agent that is a client of a router leaves it to the router, whose links carry every role's traffic."""
+    from hil.transport import security
+
+    role = args.role or args._role.format(id=getattr(args, "id", ""))
+    acl_ids = None
+    if args._guarded and args.zenoh_mode != "client":
+        robot_id = getattr(args, "id", None)
+        acl_ids = [robot_id] if robot_id else security.robot_ids(args.secure)
+    security.apply(conf, args.secure, role, acl_ids)
 
 
 class Presence:

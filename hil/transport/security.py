@@ -1,0 +1,497 @@
+"""Certificates, mutual TLS and access control for the Zenoh sessions of ``hil`` programs.
+
+One flat folder holds a certificate authority (``ca.pem``, ``ca.key``) and one certificate and key
+per role: ``robot-<id>`` and ``controller-<id>`` for each robot id, ``operator`` and ``observer``.
+A certificate's common name is its role; over mutual TLS (endpoints ``tls/HOST:PORT``) Zenoh
+gives that name to the access control of the session at the other end, so that the robot agent's
+own peer session (or a router) can allow each role exactly its messages (``POLICY_TABLE``).
+
+Zenoh's access control decides per message type, per flow and per key expression, for the
+subject at the other end of a transport: *ingress* is what the remote sends to the enforcing
+session, *egress* what the enforcing session sends to it. A rule allows a message when one of
+its key expressions *includes* the message's key: a subscriber or a query on a wider key than the
+rules' (``hil/**``) is denied as a whole. A role's capability is therefore a set of (message,
+flow) pairs (``CAPABILITIES``): to put on a key the remote sends ``put`` (ingress) and must
+learn of the subscribers there (``declare_subscriber``, egress); to subscribe it declares its
+subscriber (ingress) and receives the ``put`` (egress); to query it sends the ``query`` and gets
+the ``declare_queryable`` and the ``reply``; to serve a queryable the other way round; a
+liveliness token is a ``liveliness_token``, watching tokens is a ``declare_liveliness_subscriber``
+or a ``liveliness_query`` (ingress) answered with the tokens (``liveliness_token``, egress).
+Access control sees no payload: a query that reads ``hil/<id>/channel/robot`` cannot be told from
+one that changes the channel, nor an e-stop status read from an e-stop.
+"""
+
+from __future__ import annotations
+
+import datetime
+import ipaddress
+import json
+import os
+import re
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import zenoh
+from cryptography import x509
+from cryptography.exceptions import InvalidSignature
+from cryptography.hazmat.primitives import hashes, serialization
+from cryptography.hazmat.primitives.asymmetric import ec
+from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
+
+from hil.errors import ConfigError
+from hil.protocol import keys
+
+CA = "ca"
+CA_NAME = "zenoh-hil CA"
+OPERATOR, OBSERVER, ROUTER = "operator", "observer", "router"
+LOCALHOST = ("localhost", "127.0.0.1")  # in every certificate's subject alternative names
+SKEW = datetime.timedelta(minutes=5)  # a certificate is valid from a little before it was made
+
+# what a remote role may do on a key -> the (messages, flow) the enforcing session must allow it.
+# Verified on loopback (zenoh 1.10): each of put/declare_subscriber, query/declare_queryable/reply
+# is needed by a remote peer; a remote client sends puts and queries without having been told of
+# the subscribers or queryables (the ingress rules alone decide). Between peers the tokens are
+# pushed (egress liveliness_token is what lets a peer see them); a client asks with an interest,
+# its liveliness subscriber (declare_liveliness_subscriber) or its liveliness query.
+CAPABILITIES: dict[str, tuple[tuple[tuple[str, ...], str], ...]] = {
+    "put": ((("put",), "ingress"), (("declare_subscriber",), "egress")),
+    "subscribe": ((("declare_subscriber",), "ingress"), (("put",), "egress")),
+    "query": ((("query",), "ingress"), (("declare_queryable", "reply"), "egress")),
+    "serve": ((("declare_queryable", "reply"), "ingress"), (("query",), "egress")),
+    "token": ((("liveliness_token",), "ingress"),),
+    "watch": ((("declare_liveliness_subscriber", "liveliness_query"), "ingress"), (("liveliness_token",), "egress")),
+}
+
+R = "{R}"  # the robot id in POLICY_TABLE's templates
+# (role, capability, key expression): what each remote role may do, for each robot id R
+POLICY_TABLE: tuple[tuple[str, str, str], ...] = (
+    (f"controller-{R}", "query", keys.run(R)),
+    (f"controller-{R}", "token", keys.alive(R, "controller/**")),
+    (f"controller-{R}", "put", keys.cmd(R)),
+    (f"controller-{R}", "put", keys.heartbeat(R)),
+    (f"controller-{R}", "put", keys.tick(R, "controller")),
+    (f"controller-{R}", "put", keys.figures(R)),
+    (f"controller-{R}", "serve", keys.channel(R, "controller/**")),
+    (f"controller-{R}", "subscribe", keys.state(R)),
+    (f"controller-{R}", "subscribe", keys.tick(R, "robot")),
+    (f"controller-{R}", "subscribe", keys.summary(R)),
+    (f"controller-{R}", "watch", keys.alive(R, "**")),
+    (f"controller-{R}", "query", keys.channel(R, "robot")),
+    (f"robot-{R}", "put", keys.state(R)),
+    (f"robot-{R}", "put", keys.tick(R, "robot")),
+    (f"robot-{R}", "put", keys.summary(R)),
+    (f"robot-{R}", "token", keys.alive(R, "robot")),
+    (f"robot-{R}", "serve", keys.run(R)),
+    (f"robot-{R}", "serve", keys.estop(R)),
+    (f"robot-{R}", "serve", keys.channel(R, "robot")),
+    (f"robot-{R}", "subscribe", keys.cmd(R)),
+    (f"robot-{R}", "subscribe", keys.heartbeat(R)),
+    (f"robot-{R}", "subscribe", keys.tick(R, "controller")),
+    (f"robot-{R}", "query", keys.channel(R, "controller/**")),
+    (f"robot-{R}", "watch", keys.alive(R, "controller/**")),
+    (OPERATOR, "query", keys.estop(R)),
+    (OPERATOR, "query", keys.channel(R, "robot")),
+    (OPERATOR, "query", keys.channel("*", "robot")),  # hil status asks every robot at once
+    (OPERATOR, "watch", keys.alive("*", "**")),
+    (OBSERVER, "subscribe", f"hil/{R}/**"),
+    (OBSERVER, "watch", keys.alive("*", "**")),
+)
+A, F = "{A}", "{F}"  # a fleet agent's id and its fleet's in FLEET_TABLE
+# (capability, key expression): what the host of any agent of fleet F may do, for each agent A
+# (a host runs any of the agents: ``hil fleet host --agents``)
+FLEET_TABLE: tuple[tuple[str, str], ...] = (
+    ("put", keys.state(A)),
+    ("subscribe", keys.state(A)),
+    ("serve", keys.history(A)),
+    ("query", keys.history(A)),
+    ("token", keys.alive(A, "*")),
+    ("watch", keys.alive(A, "*")),
+    ("watch", keys.alive(keys.fleet_agents(F), "*")),
+    ("put", keys.summary(keys.fleet_agents(F))),
+)
+
+_ROLE = re.compile(r"^[A-Za-z0-9_-]+$")
+_LABEL = r"[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?"
+_DNS = re.compile(rf"^(?=.{{1,253}}$){_LABEL}(\.{_LABEL})*$")
+_IP_PROTOCOLS = {"tcp", "udp", "tls", "quic", "ws"}
+_LOCAL_PROTOCOLS = {"unixsock-stream", "unixpipe"}  # not reachable from another host
+
+
+# ---- certificates ----------------------------------------------------------------------------
+
+def role_names(ids: Iterable[str]) -> list[str]:
+    """Every role of the robot ids ``ids``: ``robot-<id>``, ``controller-<id>``, then operator,
+    observer and router (a ``hil router`` that enforces the access control for them all)."""
+    ids = _checked_ids(ids)
+    return [f"{side}-{r}" for r in ids for side in ("robot", "controller")] + [OPERATOR, OBSERVER, ROUTER]
+
+
+def robot_ids(directory: str | os.PathLike) -> list[str]:
+    """The robot ids that the folder has a ``robot-<id>`` certificate for."""
+    return [r.removeprefix("robot-") for r in roles(directory) if r.startswith("robot-")]
+
+
+def init(directory: str | os.PathLike, ids: Iterable[str], hosts: Iterable[str] = (), days: int = 365,
+         force: bool = False, now: datetime.datetime | None = None) -> list[Path]:
+    """Make a certificate authority and a certificate with its key for every role, in one folder.
+
+    Parameters
+    ----------
+    directory : the folder (made if missing); a non-empty one is refused unless ``force``
+    ids : the robot ids (a ``robot-<id>`` and a ``controller-<id>`` role each)
+    hosts : host names or IP addresses the certificates are also valid for (always localhost
+        and 127.0.0.1): every address a peer may connect to a listening session by
+    days : validity [days]
+    force : replace the folder's certificates and keys (every ``*.pem`` and ``*.key`` in it)
+    now : the start of validity (default now, UTC); a date in the past makes expired certificates
+
+    Returns
+    -------
+    The files written: ``ca.pem``, ``ca.key``, then ``<role>.pem`` and ``<role>.key`` per role.
+    """
+    folder = Path(directory)
+    names = role_names(ids)
+    sans = _sans(hosts)
+    start = _start(now)
+    if days < 1:
+        raise ConfigError(f"certificate validity {days!r} days: must be at least 1")
+    if folder.exists() and not folder.is_dir():
+        raise ConfigError(f"certificate folder {str(folder)!r} is not a folder")
+    if folder.is_dir() and any(folder.iterdir()):
+        if not force:
+            raise ConfigError(f"certificate folder {str(folder)!r} is not empty (use --force to replace its "
+                              "certificates and keys)")
+        for old in [*folder.glob("*.pem"), *folder.glob("*.key")]:
+            old.unlink()
+    folder.mkdir(parents=True, exist_ok=True)
+    ca_key = ec.generate_private_key(ec.SECP256R1())
+    ca_cert = _ca_certificate(ca_key, start, days)
+    written = _write(folder, CA, ca_cert, ca_key)
+    for name in names:
+        written += _issue(folder, name, ca_cert, ca_key, sans, start, days)
+    return written
+
+
+def issue(directory: str | os.PathLike, role: str, hosts: Iterable[str] = (), days: int = 365,
+          now: datetime.datetime | None = None) -> list[Path]:
+    """A new certificate and key for ``role`` (a new robot's, or a renewal), signed by the folder's CA.
+
+    Parameters are those of ``init``; the folder's ``ca.pem`` and ``ca.key`` must exist. Returns the
+    two files written (``<role>.pem``, ``<role>.key``), replacing any the role had.
+    """
+    folder = Path(directory)
+    if not _ROLE.match(role) or role == CA:
+        raise ConfigError(f"role {role!r}: must be letters, digits, '-' and '_' (and not {CA!r})")
+    if days < 1:
+        raise ConfigError(f"certificate validity {days!r} days: must be at least 1")
+    ca_cert = _load_cert(_need(folder, f"{CA}.pem"))
+    ca_key = serialization.load_pem_private_key(_need(folder, f"{CA}.key").read_bytes(), password=None)
+    if not isinstance(ca_key, ec.EllipticCurvePrivateKey):
+        raise ConfigError(f"{folder / (CA + '.key')}: not an EC private key")
+    return _issue(folder, role, ca_cert, ca_key, _sans(hosts), _start(now), days)
+
+
+def _checked_ids(ids: Iterable[str]) -> list[str]:
+    if isinstance(ids, str):
+        raise ConfigError(f"robot ids {ids!r}: give a list of ids, not one string")
+    out: list[str] = []
+    for r in ids:
+        if not isinstance(r, str) or not keys.valid_id(r):
+            raise ConfigError(f"robot id {r!r}: must be one key chunk (letters, digits, '-' and '_')")
+        if r in out:
+            raise ConfigError(f"robot id {r!r} is given twice")
+        out.append(r)
+    return out
+
+
+def _sans(hosts: Iterable[str]) -> list[x509.GeneralName]:
+    """The subject alternative names: localhost, 127.0.0.1 and each host (an IP if it parses as one)."""
+    if isinstance(hosts, str):
+        hosts = [hosts]
+    out: list[x509.GeneralName] = []
+    for h in [*LOCALHOST, *hosts]:
+        name: x509.GeneralName
+        try:
+            name = x509.IPAddress(ipaddress.ip_address(h))
+        except ValueError:
+            if not isinstance(h, str) or not _DNS.match(h):
+                raise ConfigError(f"certificate host {h!r}: neither an IP address nor a DNS name") from None
+            name = x509.DNSName(h.lower())
+        if name not in out:
+            out.append(name)
+    return out
+
+
+def _start(now: datetime.datetime | None) -> datetime.datetime:
+    if now is None:
+        return datetime.datetime.now(datetime.UTC)
+    if now.tzinfo is None:
+        raise ConfigError(f"certificate start {now.isoformat()!r}: give a time zone (e.g. UTC)")
+    return now
+
+
+def _ca_certificate(key: ec.EllipticCurvePrivateKey, start: datetime.datetime, days: int) -> x509.Certificate:
+    name = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, CA_NAME)])
+    return (x509.CertificateBuilder()
+            .subject_name(name).issuer_name(name).public_key(key.public_key())
+            .serial_number(x509.random_serial_number())
+            .not_valid_before(start - SKEW).not_valid_after(start + datetime.timedelta(days=days))
+            .add_extension(x509.BasicConstraints(ca=True, path_length=0), critical=True)
+            .add_extension(x509.KeyUsage(digital_signature=True, key_cert_sign=True, crl_sign=True,
+                                         content_commitment=False, key_encipherment=False, data_encipherment=False,
+                                         key_agreement=False, encipher_only=False, decipher_only=False),
+                           critical=True)
+            .add_extension(x509.SubjectKeyIdentifier.from_public_key(key.public_key()), critical=False)
+            .sign(key, hashes.SHA256()))
+
+
+def _issue(folder: Path, role: str, ca_cert: x509.Certificate, ca_key: ec.EllipticCurvePrivateKey,
+           sans: list[x509.GeneralName], start: datetime.datetime, days: int) -> list[Path]:
+    key = ec.generate_private_key(ec.SECP256R1())
+    ca_ski = ca_cert.extensions.get_extension_for_class(x509.SubjectKeyIdentifier).value
+    cert = (x509.CertificateBuilder()
+            .subject_name(x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, role)]))
+            .issuer_name(ca_cert.subject).public_key(key.public_key())
+            .serial_number(x509.random_serial_number())
+            .not_valid_before(start - SKEW).not_valid_after(start + datetime.timedelta(days=days))
+            .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
+            .add_extension(x509.KeyUsage(digital_signature=True, key_cert_sign=False, crl_sign=False,
+                                         content_commitment=False, key_encipherment=False, data_encipherment=False,
+                                         key_agreement=False, encipher_only=False, decipher_only=False),
+                           critical=True)
+            .add_extension(x509.ExtendedKeyUsage([ExtendedKeyUsageOID.SERVER_AUTH, ExtendedKeyUsageOID.CLIENT_AUTH]),
+                           critical=False)
+            .add_extension(x509.SubjectAlternativeName(sans), critical=False)
+            .add_extension(x509.SubjectKeyIdentifier.from_public_key(key.public_key()), critical=False)
+            .add_extension(x509.AuthorityKeyIdentifier.from_issuer_subject_key_identifier(ca_ski), critical=False)
+            .sign(ca_key, hashes.SHA256()))
+    return _write(folder, role, cert, key)
+
+
+def _write(folder: Path, name: str, cert: x509.Certificate, key: ec.EllipticCurvePrivateKey) -> list[Path]:
+    """``<name>.pem`` (mode 0644) and ``<name>.key`` (PKCS#8, mode 0600, never readable by others)."""
+    pem, key_file = folder / f"{name}.pem", folder / f"{name}.key"
+    key_file.unlink(missing_ok=True)
+    fd = os.open(key_file, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "wb") as f:
+        f.write(key.private_bytes(serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8,
+                                  serialization.NoEncryption()))
+    os.chmod(key_file, 0o600)  # whatever the umask
+    pem.write_bytes(cert.public_bytes(serialization.Encoding.PEM))
+    os.chmod(pem, 0o644)
+    return [pem, key_file]
+
+
+def _need(folder: Path, name: str) -> Path:
+    path = folder / name
+    if not path.is_file():
+        raise ConfigError(f"{str(path)!r} is missing (make the certificates with init first)")
+    return path
+
+
+def _load_cert(path: Path) -> x509.Certificate:
+    try:
+        return x509.load_pem_x509_certificate(path.read_bytes())
+    except ValueError as exc:
+        raise ConfigError(f"{str(path)!r} is not a PEM certificate: {exc}") from None
+
+
+def _common_name(name: x509.Name) -> str:
+    cns = name.get_attributes_for_oid(NameOID.COMMON_NAME)
+    return str(cns[0].value) if cns else name.rfc4514_string()
+
+
+def _signed_by(cert: x509.Certificate, ca: x509.Certificate | None) -> bool:
+    if ca is None:
+        return False
+    try:
+        cert.verify_directly_issued_by(ca)
+    except (ValueError, TypeError, InvalidSignature):
+        return False
+    return True
+
+
+def show(directory: str | os.PathLike) -> list[dict[str, Any]]:
+    """What each certificate of a folder is, the CA's first.
+
+    Returns
+    -------
+    One dict per ``*.pem``: ``file`` (its name), ``role`` (common name), ``hosts`` (subject
+    alternative names), ``not_after`` (ISO 8601, UTC), ``expired``, ``issuer`` (its common name),
+    ``signed_by_ca`` (verified with the folder's ``ca.pem``; the CA signs itself) and ``key``
+    (whether the matching ``.key`` is there).
+    """
+    folder = _folder(directory)
+    ca_path = folder / f"{CA}.pem"
+    ca = _load_cert(ca_path) if ca_path.is_file() else None
+    now = datetime.datetime.now(datetime.UTC)
+    out = []
+    for path in sorted(folder.glob("*.pem"), key=lambda p: (p.stem != CA, p.name)):
+        cert = _load_cert(path)
+        try:
+            san = cert.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+            hosts = [str(v) for v in san.get_values_for_type(x509.DNSName)]
+            hosts += [str(v) for v in san.get_values_for_type(x509.IPAddress)]
+        except x509.ExtensionNotFound:
+            hosts = []
+        out.append({"file": path.name, "role": _common_name(cert.subject), "hosts": hosts,
+                    "not_after": cert.not_valid_after_utc.isoformat(), "expired": cert.not_valid_after_utc < now,
+                    "issuer": _common_name(cert.issuer), "signed_by_ca": _signed_by(cert, ca),
+                    "key": path.with_suffix(".key").is_file()})
+    return out
+
+
+def roles(directory: str | os.PathLike) -> list[str]:
+    """The roles a folder has a certificate and a key for (the CA left out), sorted."""
+    folder = _folder(directory)
+    return sorted(p.stem for p in folder.glob("*.pem") if p.stem != CA and p.with_suffix(".key").is_file())
+
+
+def _folder(directory: str | os.PathLike) -> Path:
+    folder = Path(directory)
+    if not folder.is_dir():
+        raise ConfigError(f"certificate folder {str(folder)!r} does not exist")
+    return folder
+
+
+# ---- access control --------------------------------------------------------------------------
+
+def rules_table(ids: Iterable[str], fleet_agents: Iterable[str] | None = None) -> list[tuple[str, tuple[str, ...],
+                                                                                            str, str]]:
+    """The access control of ``policy`` as rows (role, messages, key expression, flow).
+
+    A row allows the remote session holding the role's certificate to send (``ingress``) or be
+    sent (``egress``) those messages on keys that the key expression includes. The rows of
+    ``POLICY_TABLE`` come once per robot id (a wildcard row once); with ``fleet_agents``, those of
+    ``FLEET_TABLE`` once per agent, for the role ``robot-<fleet>-*``: the certificate of any agent
+    of the fleet (``fleet_members``).
+    """
+    ids = _checked_ids(ids)
+    rows: list[tuple[str, tuple[str, ...], str, str]] = []
+
+    def add(role: str, capability: str, key: str) -> None:
+        for messages, flow in CAPABILITIES[capability]:
+            row = (role, messages, key, flow)
+            if row not in rows:
+                rows.append(row)
+
+    for r in ids:
+        for role, capability, key in POLICY_TABLE:
+            add(role.replace(R, r), capability, key.replace(R, r))
+    for group, agents in fleet_members(fleet_agents or ()).items():
+        fleet = group.removeprefix("robot-").removesuffix("-*")
+        for a in agents:
+            for capability, key in FLEET_TABLE:
+                add(group, capability, key.replace(A, a).replace(F, fleet))
+    return rows
+
+
+def fleet_members(fleet_agents: Iterable[str]) -> dict[str, list[str]]:
+    """The fleets of agent ids ``<fleet>-<agent>`` (``F-leader``, ``F-f1``), as the role of any
+    agent of each (``robot-F-*``) and the agents' ids, in order."""
+    out: dict[str, list[str]] = {}
+    for a in fleet_agents:
+        fleet, sep, agent = a.rpartition("-")
+        if not keys.valid_id(a) or not sep or not fleet or not agent:
+            raise ConfigError(f"fleet agent id {a!r}: must be <fleet>-<agent> (e.g. F-leader, F-f1)")
+        if a in out.setdefault(f"robot-{fleet}-*", []):
+            raise ConfigError(f"fleet agent id {a!r} is given twice")
+        out[f"robot-{fleet}-*"].append(a)
+    return out
+
+
+def policy(ids: Iterable[str], fleet_agents: Iterable[str] | None = None) -> dict[str, Any]:
+    """The ``access_control`` configuration of a robot agent's session (or a router's): deny by
+    default, allow each role the rows of ``rules_table``; subjects by certificate common name.
+
+    Parameters
+    ----------
+    ids : the robot ids
+    fleet_agents : the ids of fleet agents (``<fleet>-<agent>``); a host of fleet agents (which
+        may run any of them) holds the certificate of one, ``robot-<agent>``, and may act for all
+    """
+    members = fleet_members(fleet_agents or ())
+    rules: list[dict[str, Any]] = []
+    policies: dict[str, dict[str, Any]] = {}  # one per role
+    for n, (role, messages, key, flow) in enumerate(rules_table(ids, fleet_agents)):
+        rule = {"id": f"r{n}-{role}", "permission": "allow", "flows": [flow], "messages": list(messages),
+                "key_exprs": [key]}
+        rules.append(rule)
+        entry = policies.setdefault(role, {"id": f"p-{role}", "rules": [], "subjects": [f"s-{role}"]})
+        entry["rules"].append(rule["id"])
+    subjects = [{"id": f"s-{role}", "cert_common_names": [f"robot-{a}" for a in members[role]] if role in members
+                 else [role]} for role in policies]
+    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
+            "policies": list(policies.values())}
+
+
+# ---- session configuration -------------------------------------------------------------------
+
+def apply(conf: zenoh.Config, directory: str | os.PathLike, role: str, acl_ids: Iterable[str] | None = None,
+          fleet_agents: Iterable[str] | None = None, tls_only: bool = True) -> None:
+    """Make ``conf`` a mutual-TLS session holding ``role``'s certificate, with access control.
+
+    Parameters
+    ----------
+    conf : the session configuration, changed in place
+    directory : the certificate folder (``init``)
+    role : whose certificate and key the session presents, both listening and connecting
+    acl_ids : the robot ids of the access control to enforce (``policy``); None: none
+    fleet_agents : the fleet agents of the access control, if any
+    tls_only : accept and open tls links only, so that a tcp/ endpoint cannot bypass authentication
+        (Zenoh then refuses to open a session with a tcp/ endpoint: "Unsupported protocol: tcp")
+
+    A link is closed when either certificate expires (``close_link_on_expiration``).
+    """
+    folder = _folder(directory)
+    missing = [str(folder / n) for n in (f"{CA}.pem", f"{role}.pem", f"{role}.key") if not (folder / n).is_file()]
+    if missing:
+        known = ", ".join(roles(folder)) or "none"
+        raise ConfigError(f"role {role!r}: missing {', '.join(missing)} (roles in {str(folder)!r}: {known})")
+    pem, key = str((folder / f"{role}.pem").resolve()), str((folder / f"{role}.key").resolve())
+    settings: list[tuple[str, Any]] = [
+        ("transport/link/tls/root_ca_certificate", str((folder / f"{CA}.pem").resolve())),
+        ("transport/link/tls/listen_certificate", pem), ("transport/link/tls/listen_private_key", key),
+        ("transport/link/tls/connect_certificate", pem), ("transport/link/tls/connect_private_key", key),
+        ("transport/link/tls/enable_mtls", True),
+        ("transport/link/tls/close_link_on_expiration", True)]
+    if tls_only:
+        settings.append(("transport/link/protocols", ["tls"]))
+    if acl_ids is not None:
+        settings.append(("access_control", policy(acl_ids, fleet_agents)))
+    for name, value in settings:
+        try:
+            conf.insert_json5(name, json.dumps(value))
+        except Exception as exc:  # zenoh raises its own error type with the parser's message
+            raise ConfigError(f"Zenoh configuration {name}={value}: {exc}") from None
+
+
+def check_loopback(endpoints: Sequence[str]) -> list[str]:
+    """The endpoints of ``endpoints`` that another host may reach: neither on a loopback address
+    (127.0.0.0/8, ::1, localhost) nor local (unix sockets). ``tcp/0.0.0.0:7447`` listens on every
+    interface; a host name other than localhost counts as reachable."""
+    out = []
+    for endpoint in endpoints:
+        if not isinstance(endpoint, str) or "/" not in endpoint:
+            raise ConfigError(f"endpoint {endpoint!r} is not of the form PROTOCOL/ADDRESS")
+        protocol, _, address = endpoint.partition("/")
+        address = re.split(r"[?#]", address, maxsplit=1)[0]
+        if protocol in _LOCAL_PROTOCOLS:
+            continue
+        if protocol not in _IP_PROTOCOLS or not _loopback(address):
+            out.append(endpoint)
+    return out
+
+
+def _loopback(address: str) -> bool:
+    if address.startswith("["):
+        host = address[1:].partition("]")[0]
+    else:
+        host = address.rpartition(":")[0] if ":" in address else address
+    if host.lower() == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
