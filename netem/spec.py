@@ -13,6 +13,7 @@ Times take a unit (s, ms, us); probabilities and correlations end in %.
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 
@@ -124,7 +125,7 @@ def _time(word: str) -> float:
     m = re.fullmatch(r"([0-9]*\.?[0-9]+(?:e-?[0-9]+)?)([a-z]+)", word)
     if not m or m.group(2) not in _TIME:
         raise ValueError(word)
-    return float(m.group(1)) * _TIME[m.group(2)]
+    return _finite(float(m.group(1)) * _TIME[m.group(2)], word)
 
 
 def _percent(word: str) -> float:
@@ -138,7 +139,13 @@ def _rate(word: str) -> float:
     m = re.fullmatch(r"([0-9]*\.?[0-9]+)([a-z]+)", word.lower())
     if not m or m.group(2) not in _RATE:
         raise ValueError(word)
-    return float(m.group(1)) * _RATE[m.group(2)]
+    return _finite(float(m.group(1)) * _RATE[m.group(2)], word)
+
+
+def _finite(value: float, word: str) -> float:
+    if not math.isfinite(value):
+        raise ValueError(word)
+    return value
 
 
 def _integer(word: str) -> int:

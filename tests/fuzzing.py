@@ -81,17 +81,6 @@ def check(ok: bool, why: str, tag: str = "") -> None:
 # Faults this fuzzing found that the decoders still have, each pinned by a minimal input in test_fuzz.py
 # (test_known_faults, a strict xfail: drop both when it is fixed); the fuzz tests skip the inputs that hit them
 KNOWN_FAULTS = {
-    ("TypeError", "descriptor.py:_reference"),  # reference.kind a list: `kind not in REFERENCE_MODELS`
-    ("TypeError", "descriptor.py:_plant"),  # plant.model a list
-    ("TypeError", "scenario.py:_plant_defaults"),  # a strict-feedback plant a list
-    ("OverflowError", "descriptor.py:_together"),  # round(T / dt) of an infinite quotient
-    ("OverflowError", "sampling.py:delay_steps"),  # round(tau / dt) of an infinite quotient
-    ("OverflowError", "descriptor.py:_number"),  # math.isfinite of an int past float's range (a gain)
-    ("OverflowError", "__init__.py:_pose"),  # math.radians of such an int (initial_pose.heading_deg)
-    ("OverflowError", "scenario.py:_finite"),  # math.isfinite of such an int (a benchmark's x0)
-    ("OverflowError", "scenario.py:thesis"),  # math.isfinite of such an int (a fleet's thesis figures)
-    ("KeyError", "__init__.py:_header"),  # kind = None (data only: TOML has no null)
-    ("Violation", "netem: a non-finite number"),  # delay 1e999ms, rate of 400 digits: inf accepted
     ("Violation", "netem: text() does not parse"),  # Spec.text of delay 1000s, rate 0.4bit, delay 100ms 0ms 25%
 }
 

@@ -123,41 +123,47 @@ def _known(id, name, case, raises, reason):
     return pytest.param(name, case, id=id, marks=pytest.mark.xfail(strict=True, raises=raises, reason=reason))
 
 
+def _fixed(id, name, case, raises, reason):
+    """A fault the fuzzing found and the decoder no longer has (``reason`` says what it was): the input
+    is now rejected as documented."""
+    return pytest.param(name, case, id=id)
+
+
 def _toml(text):
     return F.ScenarioCase(text=text)
 
 
-# What the fuzzing found: minimal inputs of each fault, failing until the decoder is fixed (strict: then drop the mark)
+# What the fuzzing found: minimal inputs of each fault; a strict xfail until the decoder is fixed, then _fixed
 KNOWN = [
-    _known("reference-kind-a-list", "scenarios.parse", _toml("[defaults]\nreference = { kind = [1] }\n[[runs]]\n"),
+    _fixed("reference-kind-a-list", "scenarios.parse", _toml("[defaults]\nreference = { kind = [1] }\n[[runs]]\n"),
            TypeError, "RunDescriptor._reference (hil/protocol/descriptor.py): `kind not in REFERENCE_MODELS` on an "
            "unhashable kind raises TypeError, which pydantic passes through"),
-    _known("plant-model-a-list", "scenarios.parse", _toml("[defaults]\nplant = { model = [1] }\n[[runs]]\n"),
+    _fixed("plant-model-a-list", "scenarios.parse", _toml("[defaults]\nplant = { model = [1] }\n[[runs]]\n"),
            TypeError, "RunDescriptor._plant (hil/protocol/descriptor.py): `kind not in PLANT_MODELS` on a list"),
-    _known("benchmark-plant-a-list", "scenarios.parse",
+    _fixed("benchmark-plant-a-list", "scenarios.parse",
            _toml('kind = "strict-feedback"\n[defaults]\nplant = [1]\n[[runs]]\n'), TypeError,
            "BenchmarkRun._plant_defaults (hil/strict_feedback/scenario.py): `data.get('plant') not in PLANTS`"),
-    _known("T-over-dt-overflows", "scenarios.parse", _toml("[defaults]\nT = 1e300\ndt = 1e-10\n[[runs]]\n"),
+    _fixed("T-over-dt-overflows", "scenarios.parse", _toml("[defaults]\nT = 1e300\ndt = 1e-10\n[[runs]]\n"),
            OverflowError, "RunDescriptor._together (hil/protocol/descriptor.py): round(T / dt) of an infinite "
            "quotient"),
-    _known("fleet-tau-over-dt-overflows", "scenarios.parse",
+    _fixed("fleet-tau-over-dt-overflows", "scenarios.parse",
            _toml('kind = "consensus"\n[defaults]\ndt = 1e-10\ntau = 1e300\ngraph = { A = [[0]], B = [1] }\n'
                  "followers = [{}]\n[[runs]]\n"), OverflowError,
            "hil.control.sampling.delay_steps: round(tau / dt) of an infinite quotient (FleetKeys, BenchmarkRun)"),
-    _known("gain-past-float", "scenarios.parse", _toml(f"[defaults]\ngains = {{ kappa1 = {BIG} }}\n[[runs]]\n"),
+    _fixed("gain-past-float", "scenarios.parse", _toml(f"[defaults]\ngains = {{ kappa1 = {BIG} }}\n[[runs]]\n"),
            OverflowError, "descriptor._number: math.isfinite of an int past float's range"),
-    _known("heading-past-float", "scenarios.parse",
+    _fixed("heading-past-float", "scenarios.parse",
            _toml(f"[defaults]\ninitial_pose = {{ heading_deg = {BIG} }}\n[[runs]]\n"), OverflowError,
            "hil.scenarios._pose: math.radians of an int past float's range"),
-    _known("x0-past-float", "scenarios.parse",
+    _fixed("x0-past-float", "scenarios.parse",
            _toml('kind = "strict-feedback"\n[defaults]\nplant = "manipulator"\nscheme = "tt"\nT = 1.0\ndt = 0.01\n'
                  f"x0 = [{BIG}, 0]\n[[runs]]\n"), OverflowError,
            "hil.strict_feedback.scenario._finite: math.isfinite of an int past float's range"),
-    _known("kind-none", "scenarios.parse", F.ScenarioCase(data={"kind": None, "defaults": {}, "runs": [{}]}), KeyError,
+    _fixed("kind-none", "scenarios.parse", F.ScenarioCase(data={"kind": None, "defaults": {}, "runs": [{}]}), KeyError,
            "hil.scenarios._header: models[None] for kind = None (data only: TOML has no null)"),
-    _known("infinite-delay", "netem.parse", F.SpecCase("delay 1e999ms"), F.Violation,
+    _fixed("infinite-delay", "netem.parse", F.SpecCase("delay 1e999ms"), F.Violation,
            "netem.spec._time takes an exponent that overflows: delay = inf is accepted"),
-    _known("infinite-rate", "netem.parse", F.SpecCase(f"rate {BIG}bit"), F.Violation,
+    _fixed("infinite-rate", "netem.parse", F.SpecCase(f"rate {BIG}bit"), F.Violation,
            "netem.spec._rate takes 400 digits: rate = inf is accepted"),
     _known("text-of-a-long-delay", "netem.parse", F.SpecCase("delay 1000s"), F.Violation,
            "Spec.text writes 1000 s as '1e+06ms', which parse refuses (no '+' in an exponent)"),

@@ -57,7 +57,8 @@ class FleetFile(_Header):
 
 
 def _kind(data: Any) -> str | None:
-    return data.get("kind", ROBOT) if isinstance(data, dict) else None
+    kind = data.get("kind", ROBOT) if isinstance(data, dict) else None
+    return kind if isinstance(kind, str) else None
 
 
 SCENARIO_FILE = TypeAdapter(Annotated[Annotated[RobotFile, Tag(ROBOT)] | Annotated[BenchmarkFile, Tag(BENCHMARK)]
@@ -134,6 +135,14 @@ def load(name_or_path: str, overrides: Iterable[tuple[str, Any]] = (), mode: str
 def parse(origin: str, data: dict, overrides: Iterable[tuple[str, Any]] = (), mode: str | None = None,
           zetas: list[float] | None = None, kinds: Iterable[str] | None = None) -> Scenario:
     """``load`` of scenario data already parsed from TOML; ``origin`` names it in messages."""
+    try:
+        return _parse(origin, data, overrides, mode, zetas, kinds)
+    except (TypeError, OverflowError) as exc:  # a value of the wrong type or size, past the models' checks
+        raise ConfigError(f"{origin}: {exc}") from None
+
+
+def _parse(origin: str, data: dict, overrides: Iterable[tuple[str, Any]], mode: str | None,
+           zetas: list[float] | None, kinds: Iterable[str] | None) -> Scenario:
     header = _header(origin, data)
     if kinds is not None and header.kind not in kinds:
         raise ConfigError(_refusal(origin, header.kind))
@@ -172,8 +181,9 @@ def _header(origin: str, data: dict):
         return SCENARIO_FILE.validate_python(data)
     except ValidationError as exc:
         err = exc.errors()[0]
-        if err["type"] == "union_tag_invalid":
-            raise ConfigError(f"{origin}: kind={_kind(data)!r} is not one of {ROBOT} (no kind), {BENCHMARK}, {FLEET}"
+        if err["type"] in ("union_tag_invalid", "union_tag_not_found"):
+            given = data.get("kind") if isinstance(data, dict) else data
+            raise ConfigError(f"{origin}: kind={given!r} is not one of {ROBOT} (no kind), {BENCHMARK}, {FLEET}"
                               f"{suggest(str(_kind(data)), (BENCHMARK, FLEET))}") from None
         if err["loc"][1:] == ("runs",) or err["loc"][1:] == ("defaults",):
             raise ConfigError(f"{origin}: a scenario needs a [defaults] table and at least one [[runs]]") from None

@@ -9,6 +9,7 @@ import time
 
 import pytest
 
+from hil.transport import security
 from tests.integration.conftest import assert_same_figures, epochs, sim_figures, single_run
 from tests.waiting import until
 
@@ -77,12 +78,16 @@ def hosts(stop_all):
     h.down()
 
 
-def test_lockstep_across_two_hosts_gives_the_simulator_figures(hosts, stop_all):
-    robot = hosts.start(hosts.a, "robot", "--id", "R", "--listen", f"tcp/{hosts.addr_a}:{PORT}", *NO_SHM)
+def test_lockstep_across_two_hosts_secured_gives_the_simulator_figures(hosts, stop_all, tmp_path):
+    """Mutual TLS with certificates naming the namespaces' addresses, the robot's access control on."""
+    certs = str(tmp_path / "certs")
+    security.init(certs, ["R"], hosts=[hosts.addr_a, hosts.addr_b])
+    secure = ["--secure", certs, *NO_SHM]
+    robot = hosts.start(hosts.a, "robot", "--id", "R", "--listen", f"tls/{hosts.addr_a}:{PORT}", *secure)
     stop_all.append(robot)
     ctrl = hosts.start(hosts.b, "controller", "--id", "R", "--scenario", "ch5-lemniscate", "--mode", "ca",
-                       "--zeta", "0.8", "--clock", "lockstep", "--connect", f"tcp/{hosts.addr_a}:{PORT}",
-                       "--json", *NO_SHM)
+                       "--zeta", "0.8", "--clock", "lockstep", "--connect", f"tls/{hosts.addr_a}:{PORT}",
+                       "--json", *secure)
     stop_all.append(ctrl)
     out, err = ctrl.communicate(timeout=240)
     assert ctrl.returncode == 0, err[-3000:]
@@ -93,7 +98,7 @@ def test_lockstep_across_two_hosts_gives_the_simulator_figures(hosts, stop_all):
 def test_cutting_the_link_stops_the_robot_within_the_lease(hosts, stop_all, tmp_path):
     lease = 1.0  # [s]; the safety timeout is longer, so the lease is what stops the robot
     zenoh = ["--cfg", f"transport/link/tx/lease:{int(lease * 1000)}", *NO_SHM]
-    robot = hosts.start(hosts.a, "robot", "--id", "R", "--listen", f"tcp/{hosts.addr_a}:{PORT}",
+    robot = hosts.start(hosts.a, "robot", "--id", "R", "--listen", f"tcp/{hosts.addr_a}:{PORT}", "--insecure",
                         "--safety-timeout", "5", *zenoh)
     stop_all.append(robot)
     ctrl = hosts.start(hosts.b, "controller", "--id", "R", "--scenario", single_run(tmp_path, 30.0),

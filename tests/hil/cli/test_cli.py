@@ -228,3 +228,25 @@ def test_sim_runs_a_fleet_in_table_6_1_s_layout_and_as_json(tmp_path):
     assert main(["sim", "ch6-consensus", "--set", "T=1", "--mode", "tt", "--plots", str(tmp_path)]) == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == [
         f"ch6-consensus-run1-{k}.png" for k in ("controls", "errors", "iet", "triggers", "xy")]
+
+
+def test_a_robot_agent_or_router_off_loopback_needs_secure_or_insecure(capsys):
+    for args in (["robot", "--listen", "tcp/0.0.0.0:7447"], ["router", "--listen", "tcp/10.1.2.3:7447"]):
+        assert main(args) == 2
+        err = capsys.readouterr().err
+        assert "--secure DIR" in err and "--insecure" in err and args[2] in err, err
+
+
+def test_secure_init_show_policy(tmp_path, capsys):
+    certs = str(tmp_path / "certs")
+    assert main(["secure", "init", certs, "--id", "r1", "--host", "10.0.0.2"]) == 0
+    assert main(["secure", "init", certs, "--id", "r1"]) == 2 and "--force" in capsys.readouterr().err
+    assert main(["secure", "show", certs, "--json"]) == 0
+    shown = {c["role"]: c for c in json.loads(capsys.readouterr().out)["certificates"]}
+    assert {"robot-r1", "controller-r1", "operator", "observer", "router"} <= set(shown)
+    assert "10.0.0.2" in shown["robot-r1"]["hosts"] and not shown["robot-r1"]["expired"]
+    assert main(["secure", "policy", certs]) == 0
+    policy = json.loads(capsys.readouterr().out)
+    assert policy["default_permission"] == "deny" and policy["enabled"] is True
+    assert main(["robot", "--id", "r1", "--secure", certs, "--listen", "tcp/127.0.0.1:7447"]) == 2
+    assert "with --secure every endpoint is tls/" in capsys.readouterr().err
