@@ -55,7 +55,7 @@ class Spec:
         out = []
         if self.delay or self.jitter:
             out += ["delay", _ms(self.delay)] + ([_ms(self.jitter)] if self.jitter else [])
-            out += [_pct(self.delay_corr)] if self.delay_corr else []
+            out += [_pct(self.delay_corr)] if self.delay_corr and self.jitter else []  # of no jitter: no effect
             out += ["distribution", self.distribution] if self.distribution != "uniform" else []
         if self.loss:
             out += ["loss", self.loss[0]] + [_pct(p) for p in self.loss[1:]]
@@ -65,7 +65,7 @@ class Spec:
             out += ["reorder", _pct(self.reorder)] + ([_pct(self.reorder_corr)] if self.reorder_corr else [])
             out += ["gap", str(self.gap)]
         if self.rate:
-            out += ["rate", f"{self.rate:.0f}bit"]
+            out += ["rate", f"{_plain(self.rate)}bit"]
             extra = [self.packet_overhead, self.cell_size, self.cell_overhead]
             while extra and not extra[-1]:
                 extra.pop()
@@ -80,11 +80,21 @@ class Spec:
 
 
 def _ms(t: float) -> str:
-    return f"{t * 1e3:g}ms"
+    return f"{_plain(t * 1e3)}ms"
 
 
 def _pct(p: float) -> str:
-    return f"{p * 100:g}%"
+    return f"{_plain(p * 100)}%"
+
+
+def _plain(x: float) -> str:
+    """``x`` in positional notation (parse takes no exponent sign), at most 6 significant digits
+    after any integer part: 1e6 -> '1000000', 0.4 -> '0.4', 1.25e-7 -> '0.000000125'."""
+    text = f"{x:.6g}"
+    if "e" not in text:
+        return text
+    digits = max(0, 5 - math.floor(math.log10(abs(x))))
+    return f"{x:.{digits}f}".rstrip("0").rstrip(".") if digits else f"{x:.0f}"
 
 
 class _Words:

@@ -143,8 +143,10 @@ KEYS = st.text(max_size=8)
 
 def wire_values(keys=KEYS) -> st.SearchStrategy:
     """Anything msgpack packs: None, bools, 64-bit ints, floats (NaN, infinities), str, bytes, lists, maps."""
+    # SPECIAL's lists and tables copied: mutated() changes its tree in place, and a shared one would
+    # change the strategy itself (hypothesis: "Inconsistent data generation")
     scalars = st.one_of(st.none(), st.booleans(), WIRE_INT, st.floats(), SMALL, st.text(max_size=10),
-                        st.binary(max_size=10), st.sampled_from(SPECIAL))
+                        st.binary(max_size=10), st.sampled_from(SPECIAL).map(copy.deepcopy))
     return st.recursive(scalars, lambda inner: st.lists(inner, max_size=4) | st.dictionaries(keys, inner, max_size=4),
                         max_leaves=10)
 
@@ -866,7 +868,7 @@ def toml_values(wide: bool = False) -> st.SearchStrategy:
     ``wide`` adds what it gives beyond TOML's 64-bit integers (it does not check them) and None (no TOML)."""
     ints = st.integers(-(2**63), 2**63 - 1)
     scalars = [st.booleans(), ints, st.floats(), SMALL, SMALL, st.text(max_size=12), st.sampled_from(_SCENARIO_WORDS),
-               st.dates(), st.times(), st.sampled_from(_TOML_SPECIAL)]
+               st.dates(), st.times(), st.sampled_from(_TOML_SPECIAL).map(copy.deepcopy)]  # as in wire_values
     if wide:
         scalars += [st.integers(), st.sampled_from([10**400, -(10**400), 2**64, 2**1024]), st.none()]
     return st.recursive(st.one_of(scalars), lambda inner: st.one_of(

@@ -165,11 +165,11 @@ KNOWN = [
            "netem.spec._time takes an exponent that overflows: delay = inf is accepted"),
     _fixed("infinite-rate", "netem.parse", F.SpecCase(f"rate {BIG}bit"), F.Violation,
            "netem.spec._rate takes 400 digits: rate = inf is accepted"),
-    _known("text-of-a-long-delay", "netem.parse", F.SpecCase("delay 1000s"), F.Violation,
+    _fixed("text-of-a-long-delay", "netem.parse", F.SpecCase("delay 1000s"), F.Violation,
            "Spec.text writes 1000 s as '1e+06ms', which parse refuses (no '+' in an exponent)"),
-    _known("text-of-a-slow-rate", "netem.parse", F.SpecCase("rate 0.4bit"), F.Violation,
+    _fixed("text-of-a-slow-rate", "netem.parse", F.SpecCase("rate 0.4bit"), F.Violation,
            "Spec.text writes 0.4 bit/s as 'rate 0bit', which parse refuses (rate must be > 0)"),
-    _known("text-of-a-correlation-without-jitter", "netem.parse", F.SpecCase("delay 100ms 0ms 25%"), F.Violation,
+    _fixed("text-of-a-correlation-without-jitter", "netem.parse", F.SpecCase("delay 100ms 0ms 25%"), F.Violation,
            "Spec.text writes a zero jitter's correlation without the jitter: 'delay 100ms 25%', which parse refuses"),
 ]
 

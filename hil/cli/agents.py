@@ -53,7 +53,7 @@ def register(sub) -> None:
     common.run_options(ctrl)
     common.json_option(ctrl)
     common.timeout_option(ctrl, "give up when the robot does not appear or stops answering for S seconds")
-    common.zenoh_client(ctrl, role="controller-{id}")
+    common.zenoh_client(ctrl, role="controller-{id}", acl=True)  # a peer may reach it: only its robot feeds it
     ctrl.set_defaults(func=cmd_controller, agent=True)
 
 

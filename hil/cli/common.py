@@ -179,6 +179,14 @@ def agents(text: str) -> list[str]:
     return ids
 
 
+def fleet_host(text: str) -> list[str]:
+    """A fleet host's agents as key ids, ``FLEET:AGENTS`` (``fleet:leader,f1``) -> fleet-leader, fleet-f1."""
+    fleet, sep, rest = text.partition(":")
+    if not sep or not fleet:
+        raise argparse.ArgumentTypeError(f"{text!r}: a fleet host is FLEET:AGENTS, e.g. fleet:leader,f1")
+    return [f"{robot_id(fleet)}-{a}" for a in agents(rest)]
+
+
 def port(text: str) -> int:
     if not text.isdigit() or not 1 <= int(text) <= 65535:
         raise argparse.ArgumentTypeError(f"{text!r} is not a port number (1-65535)")
@@ -191,10 +199,10 @@ def robot_id_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--id", type=robot_id, default="r1", help="the robot's id, the namespace of its keys (default r1)")
 
 
-def zenoh_client(p: argparse.ArgumentParser, role: str = "operator") -> None:
+def zenoh_client(p: argparse.ArgumentParser, role: str = "operator", acl: bool = False) -> None:
     """The Zenoh options of a program that connects to the agents (default: the local robot agent's),
-    presenting ``role``'s certificate under ``--secure``."""
-    zenoh_session.add_arguments(p, connect=[LOCAL], role=role)
+    presenting ``role``'s certificate under ``--secure``, enforcing the access control if ``acl``."""
+    zenoh_session.add_arguments(p, connect=[LOCAL], role=role, acl=acl)
 
 
 def zenoh_server(p: argparse.ArgumentParser) -> None:

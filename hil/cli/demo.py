@@ -23,6 +23,8 @@ def register(sub) -> None:
     common.run_options(demo)
     common.json_option(demo)
     common.timeout_option(demo, "the agents' timeout for each other [s]")
+    demo.add_argument("--secure", metavar="DIR", help="run over mutual TLS with access control, the certificates "
+                      "of DIR (made with hil secure init --id demo if DIR does not exist)")
     demo.set_defaults(func=cmd_demo, agent=True)
 
 
@@ -55,16 +57,25 @@ def _forwarded(args) -> list[str]:
     return out
 
 
+def _certificates(directory: str, robot_id: str) -> list[str]:
+    """The agents' ``--secure`` option, the folder made first if it does not exist."""
+    from hil.transport import security
+
+    security.ensure(directory, [robot_id])
+    return ["--secure", directory]
+
+
 def run(args, scenario, robot_id: str = "demo") -> tuple[int, list[dict] | None]:
     """Start both agents, run ``scenario``; (exit code, its figures or None if the controller failed)."""
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    endpoint = f"{'tls' if args.secure else 'tcp'}/127.0.0.1:{free_port()}"
+    secure = _certificates(args.secure, robot_id) if args.secure else []
     hil = [sys.executable, "-m", "hil.cli"]
     robot = subprocess.Popen([*hil, "robot", "--id", robot_id, "--listen", endpoint,
-                              "--runs", str(len(scenario.runs))], stdin=subprocess.DEVNULL)
+                              "--runs", str(len(scenario.runs)), *secure], stdin=subprocess.DEVNULL)
     ctrl = None
     try:
         ctrl = subprocess.run([*hil, "controller", "--id", robot_id, "--scenario", args.scenario,
-                               "--connect", endpoint, "--json", *_forwarded(args)],
+                               "--connect", endpoint, "--json", *_forwarded(args), *secure],
                               stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, text=True)
     finally:
         try:

@@ -20,7 +20,11 @@ def register(sub) -> None:
     frun.add_argument("--processes", type=common.count, metavar="K",
                       help="host the agents in K processes (default: one process per agent)")
     frun.add_argument("--port", type=common.port, default=7460, metavar="PORT",
-                      help="the launcher's router listens on tcp/127.0.0.1:PORT (default 7460)")
+                      help="the launcher's router listens on tcp/127.0.0.1:PORT (tls/ with --secure; default 7460)")
+    frun.add_argument("--secure", metavar="DIR", help="mutual TLS and access control (docs/security.md), each host "
+                      "holding its first agent's certificate from DIR, made with hil secure init if DIR does not exist")
+    frun.add_argument("--auth", metavar="FILE", help="user-password authentication and access control instead, the "
+                      "users of FILE (hil secure passwords)")
     _options(frun)
     common.json_option(frun)
     fhost = fsub.add_parser("host", help="run some agents of a fleet scenario (every run) over Zenoh")
@@ -28,7 +32,7 @@ def register(sub) -> None:
     fhost.add_argument("--agents", type=common.agents, required=True, metavar="IDS",
                        help="comma-separated agent ids: leader, f1, f2, ...")
     _options(fhost)
-    common.zenoh_client(fhost)
+    common.zenoh_client(fhost, role="robot-{fleet}-{agents[0]}")
     fleet.set_defaults(func=cmd_fleet, agent=True)
 
 
@@ -80,10 +84,25 @@ def cmd_fleet(args: argparse.Namespace) -> int:
             host_args += [f"--{option}", str(getattr(args, option))]
     if args.zeta:
         host_args += ["--zeta", ",".join(repr(z) for z in args.zeta)]
+    conf, endpoint = zenoh.Config(), f"tcp/127.0.0.1:{args.port}"
+    if args.secure or args.auth:
+        host_args += secured_launcher(args, conf, process.split(process.agent_ids(fleet.runs[0]), args.processes))
+        endpoint = endpoint.replace("tcp/", "tls/") if args.secure else endpoint
     try:
-        figures = process.launch(zenoh.Config(), f"tcp/127.0.0.1:{args.port}", args.fleet, fleet.runs, host_args,
-                                 args.processes, args.timeout)
+        figures = process.launch(conf, endpoint, args.fleet, fleet.runs, host_args, args.processes, args.timeout)
     except (process.FleetFailed, zenoh_session.SessionUnavailable) as exc:
         return common.fail(args, exc, "fleet run")
     common.print_figures(args, fleet, figures, report.table)
     return 0
+
+
+def secured_launcher(args: argparse.Namespace, conf, groups: list[list[str]]) -> list[str]:
+    """Make the launcher's router enforce the fleet's access control (each host may put only its own
+    agents' keys), creating the certificate folder if missing; the hosts' security options."""
+    from hil.transport import security
+
+    hosts = [[f"{args.fleet}-{a}" for a in group] for group in groups]
+    if args.secure:
+        security.ensure(args.secure, [a for group in hosts for a in group])
+    security.protect(conf, security.ROUTER, args.secure, args.auth, acl_ids=[], fleet_hosts=hosts)
+    return ["--secure", args.secure] if args.secure else ["--auth", args.auth]

@@ -37,6 +37,9 @@ def register(sub) -> None:
     router = sub.add_parser("router", help="a Zenoh router for agents that cannot reach each other directly")
     zenoh_session.add_arguments(router, listen=[f"tcp/127.0.0.1:{zenoh_session.DEFAULT_PORT}"], modes=(),
                                 role="router", guarded=True)
+    router.add_argument("--fleet-host", dest="fleet_host", type=common.fleet_host, action="append", default=[],
+                        metavar="FLEET:AGENTS", help="under --secure or --auth: a fleet host and the agents it runs "
+                        "(e.g. fleet:leader,f1; repeat per host), allowed to put only its agents' keys")
     router.set_defaults(func=cmd_router, agent=True)
 
 

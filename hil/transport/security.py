@@ -28,6 +28,7 @@ import ipaddress
 import json
 import os
 import re
+import secrets
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -97,18 +98,19 @@ POLICY_TABLE: tuple[tuple[str, str, str], ...] = (
     (OBSERVER, "subscribe", f"hil/{R}/**"),
     (OBSERVER, "watch", keys.alive("*", "**")),
 )
-A, F = "{A}", "{F}"  # a fleet agent's id and its fleet's in FLEET_TABLE
-# (capability, key expression): what the host of any agent of fleet F may do, for each agent A
-# (a host runs any of the agents: ``hil fleet host --agents``)
-FLEET_TABLE: tuple[tuple[str, str], ...] = (
+A, F = "{A}", "{F}"  # a fleet agent's id and its fleet's in the FLEET tables
+# (capability, key expression): what a fleet host may do for each agent A that it runs ...
+FLEET_OWN: tuple[tuple[str, str], ...] = (
     ("put", keys.state(A)),
-    ("subscribe", keys.state(A)),
     ("serve", keys.history(A)),
-    ("query", keys.history(A)),
     ("token", keys.alive(A, "*")),
-    ("watch", keys.alive(A, "*")),
+    ("put", keys.summary(A)),
+)
+# ... and what it may read of every agent of its fleet F (its neighbours' states and histories)
+FLEET_READ: tuple[tuple[str, str], ...] = (
+    ("subscribe", keys.state(keys.fleet_agents(F))),
+    ("query", keys.history(keys.fleet_agents(F))),
     ("watch", keys.alive(keys.fleet_agents(F), "*")),
-    ("put", keys.summary(keys.fleet_agents(F))),
 )
 
 _ROLE = re.compile(r"^[A-Za-z0-9_-]+$")
@@ -127,9 +129,24 @@ def role_names(ids: Iterable[str]) -> list[str]:
     return [f"{side}-{r}" for r in ids for side in ("robot", "controller")] + [OPERATOR, OBSERVER, ROUTER]
 
 
-def robot_ids(directory: str | os.PathLike) -> list[str]:
-    """The robot ids that the folder has a ``robot-<id>`` certificate for."""
-    return [r.removeprefix("robot-") for r in roles(directory) if r.startswith("robot-")]
+def robot_ids(directory: str | os.PathLike, fleet_hosts: Iterable[Sequence[str]] = ()) -> list[str]:
+    """The robot ids that the folder has a ``robot-<id>`` certificate for (its key need not be
+    there: a router knows the robots by their certificates), fleet agents of ``fleet_hosts`` left out."""
+    agents = {a for group in fleet_hosts for a in ([group] if isinstance(group, str) else group)}
+    names = sorted(p.stem for p in _folder(directory).glob("robot-*.pem"))
+    return [r for r in (n.removeprefix("robot-") for n in names) if r not in agents]
+
+
+def ensure(directory: str | os.PathLike, ids: Sequence[str]) -> None:
+    """A certificate folder with the roles of ``ids``: made (``init``) if it does not exist, else
+    checked (ConfigError naming the ``hil secure init`` that would make the missing roles)."""
+    if not Path(directory).exists():
+        init(directory, ids)
+        return
+    missing = sorted(set(role_names(ids)) - set(roles(directory)) - {ROUTER, OPERATOR, OBSERVER})
+    if missing:
+        raise ConfigError(f"certificate folder {str(directory)!r} has no certificate and key for {', '.join(missing)}"
+                          f" (hil secure init DIR {' '.join('--id ' + i for i in ids)} makes them)")
 
 
 def init(directory: str | os.PathLike, ids: Iterable[str], hosts: Iterable[str] = (), days: int = 365,
@@ -164,12 +181,15 @@ def init(directory: str | os.PathLike, ids: Iterable[str], hosts: Iterable[str] 
                               "certificates and keys)")
         for old in [*folder.glob("*.pem"), *folder.glob("*.key")]:
             old.unlink()
-    folder.mkdir(parents=True, exist_ok=True)
     ca_key = ec.generate_private_key(ec.SECP256R1())
     ca_cert = _ca_certificate(ca_key, start, days)
-    written = _write(folder, CA, ca_cert, ca_key)
-    for name in names:
-        written += _issue(folder, name, ca_cert, ca_key, sans, start, days)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        written = _write(folder, CA, ca_cert, ca_key)
+        for name in names:
+            written += _issue(folder, name, ca_cert, ca_key, sans, start, days)
+    except OSError as exc:
+        raise ConfigError(f"certificate folder {str(folder)!r}: {exc.strerror or exc}") from None
     return written
 
 
@@ -177,10 +197,14 @@ def issue(directory: str | os.PathLike, role: str, hosts: Iterable[str] = (), da
           now: datetime.datetime | None = None) -> list[Path]:
     """A new certificate and key for ``role`` (a new robot's, or a renewal), signed by the folder's CA.
 
-    Parameters are those of ``init``; the folder's ``ca.pem`` and ``ca.key`` must exist. Returns the
-    two files written (``<role>.pem``, ``<role>.key``), replacing any the role had.
+    Parameters are those of ``init``; the folder's ``ca.pem`` and ``ca.key`` must exist. Without
+    ``hosts``, a renewal keeps the hosts of the certificate it replaces. Returns the two files
+    written (``<role>.pem``, ``<role>.key``), replacing any the role had.
     """
     folder = Path(directory)
+    old = folder / f"{role}.pem"
+    if not hosts and old.is_file():
+        hosts = [h for h in _hosts(_load_cert(old)) if h not in LOCALHOST]
     if not _ROLE.match(role) or role == CA:
         raise ConfigError(f"role {role!r}: must be letters, digits, '-' and '_' (and not {CA!r})")
     if days < 1:
@@ -329,17 +353,21 @@ def show(directory: str | os.PathLike) -> list[dict[str, Any]]:
     out = []
     for path in sorted(folder.glob("*.pem"), key=lambda p: (p.stem != CA, p.name)):
         cert = _load_cert(path)
-        try:
-            san = cert.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
-            hosts = [str(v) for v in san.get_values_for_type(x509.DNSName)]
-            hosts += [str(v) for v in san.get_values_for_type(x509.IPAddress)]
-        except x509.ExtensionNotFound:
-            hosts = []
-        out.append({"file": path.name, "role": _common_name(cert.subject), "hosts": hosts,
+        out.append({"file": path.name, "role": _common_name(cert.subject), "hosts": _hosts(cert),
                     "not_after": cert.not_valid_after_utc.isoformat(), "expired": cert.not_valid_after_utc < now,
                     "issuer": _common_name(cert.issuer), "signed_by_ca": _signed_by(cert, ca),
                     "key": path.with_suffix(".key").is_file()})
     return out
+
+
+def _hosts(cert: x509.Certificate) -> list[str]:
+    """A certificate's subject alternative names: host names, then addresses."""
+    try:
+        san = cert.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+    except x509.ExtensionNotFound:
+        return []
+    return [str(v) for v in san.get_values_for_type(x509.DNSName)] + [
+        str(v) for v in san.get_values_for_type(x509.IPAddress)]
 
 
 def roles(directory: str | os.PathLike) -> list[str]:
@@ -357,15 +385,15 @@ def _folder(directory: str | os.PathLike) -> Path:
 
 # ---- access control --------------------------------------------------------------------------
 
-def rules_table(ids: Iterable[str], fleet_agents: Iterable[str] | None = None) -> list[tuple[str, tuple[str, ...],
-                                                                                            str, str]]:
+def rules_table(ids: Iterable[str], fleet_hosts: Iterable[Sequence[str]] = ()) -> list[tuple[str, tuple[str, ...],
+                                                                                        str, str]]:
     """The access control of ``policy`` as rows (role, messages, key expression, flow).
 
     A row allows the remote session holding the role's certificate to send (``ingress``) or be
     sent (``egress``) those messages on keys that the key expression includes. The rows of
-    ``POLICY_TABLE`` come once per robot id (a wildcard row once); with ``fleet_agents``, those of
-    ``FLEET_TABLE`` once per agent, for the role ``robot-<fleet>-*``: the certificate of any agent
-    of the fleet (``fleet_members``).
+    ``POLICY_TABLE`` come once per robot id (a wildcard row once); each fleet host (the agent ids
+    it runs, ``<fleet>-<agent>``) holds the certificate of its first agent, ``robot-<agent>``, and
+    gets the rows of ``FLEET_OWN`` for each of its agents and of ``FLEET_READ`` for its fleet.
     """
     ids = _checked_ids(ids)
     rows: list[tuple[str, tuple[str, ...], str, str]] = []
@@ -379,49 +407,60 @@ def rules_table(ids: Iterable[str], fleet_agents: Iterable[str] | None = None) -
     for r in ids:
         for role, capability, key in POLICY_TABLE:
             add(role.replace(R, r), capability, key.replace(R, r))
-    for group, agents in fleet_members(fleet_agents or ()).items():
-        fleet = group.removeprefix("robot-").removesuffix("-*")
+    for fleet, agents in fleet_groups(fleet_hosts):
+        role = f"robot-{agents[0]}"
         for a in agents:
-            for capability, key in FLEET_TABLE:
-                add(group, capability, key.replace(A, a).replace(F, fleet))
+            for capability, key in FLEET_OWN:
+                add(role, capability, key.replace(A, a))
+        for capability, key in FLEET_READ:
+            add(role, capability, key.replace(F, fleet))
     return rows
 
 
-def fleet_members(fleet_agents: Iterable[str]) -> dict[str, list[str]]:
-    """The fleets of agent ids ``<fleet>-<agent>`` (``F-leader``, ``F-f1``), as the role of any
-    agent of each (``robot-F-*``) and the agents' ids, in order."""
-    out: dict[str, list[str]] = {}
-    for a in fleet_agents:
-        fleet, sep, agent = a.rpartition("-")
-        if not keys.valid_id(a) or not sep or not fleet or not agent:
-            raise ConfigError(f"fleet agent id {a!r}: must be <fleet>-<agent> (e.g. F-leader, F-f1)")
-        if a in out.setdefault(f"robot-{fleet}-*", []):
-            raise ConfigError(f"fleet agent id {a!r} is given twice")
-        out[f"robot-{fleet}-*"].append(a)
+def fleet_groups(fleet_hosts: Iterable[Sequence[str]]) -> list[tuple[str, list[str]]]:
+    """Each fleet host's agents (ids ``<fleet>-<agent>``: ``F-leader``, ``F-f1``) with their fleet,
+    checked: one fleet per host, each agent on one host."""
+    out: list[tuple[str, list[str]]] = []
+    seen: set[str] = set()
+    for group in fleet_hosts:
+        agents = [group] if isinstance(group, str) else list(group)
+        fleets = set()
+        for a in agents:
+            fleet, sep, agent = a.rpartition("-") if isinstance(a, str) else ("", "", "")
+            if not keys.valid_id(a) or not sep or not fleet or not agent:
+                raise ConfigError(f"fleet agent id {a!r}: must be <fleet>-<agent> (e.g. F-leader, F-f1)")
+            if a in seen:
+                raise ConfigError(f"fleet agent {a!r} is on two hosts")
+            seen.add(a)
+            fleets.add(fleet)
+        if len(fleets) != 1:
+            raise ConfigError(f"fleet host {agents!r}: runs agents of {len(fleets)} fleets, not one")
+        out.append((fleets.pop(), agents))
     return out
 
 
-def policy(ids: Iterable[str], fleet_agents: Iterable[str] | None = None) -> dict[str, Any]:
+def policy(ids: Iterable[str], fleet_hosts: Iterable[Sequence[str]] = (), subject: str = "cert_common_names"
+           ) -> dict[str, Any]:
     """The ``access_control`` configuration of a robot agent's session (or a router's): deny by
-    default, allow each role the rows of ``rules_table``; subjects by certificate common name.
+    default, allow each role the rows of ``rules_table``.
 
     Parameters
     ----------
     ids : the robot ids
-    fleet_agents : the ids of fleet agents (``<fleet>-<agent>``); a host of fleet agents (which
-        may run any of them) holds the certificate of one, ``robot-<agent>``, and may act for all
+    fleet_hosts : the agent ids each fleet host runs (``<fleet>-<agent>``); a host presents the
+        certificate (or user name) of its first agent and may put only its own agents' keys
+    subject : how a role is recognised: ``cert_common_names`` (mutual TLS) or ``usernames``
+        (user-password authentication, ``--auth``)
     """
-    members = fleet_members(fleet_agents or ())
     rules: list[dict[str, Any]] = []
     policies: dict[str, dict[str, Any]] = {}  # one per role
-    for n, (role, messages, key, flow) in enumerate(rules_table(ids, fleet_agents)):
+    for n, (role, messages, key, flow) in enumerate(rules_table(ids, fleet_hosts)):
         rule = {"id": f"r{n}-{role}", "permission": "allow", "flows": [flow], "messages": list(messages),
                 "key_exprs": [key]}
         rules.append(rule)
         entry = policies.setdefault(role, {"id": f"p-{role}", "rules": [], "subjects": [f"s-{role}"]})
         entry["rules"].append(rule["id"])
-    subjects = [{"id": f"s-{role}", "cert_common_names": [f"robot-{a}" for a in members[role]] if role in members
-                 else [role]} for role in policies]
+    subjects = [{"id": f"s-{role}", subject: [role]} for role in policies]
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
             "policies": list(policies.values())}
 
@@ -429,7 +468,7 @@ def policy(ids: Iterable[str], fleet_agents: Iterable[str] | None = None) -> dic
 # ---- session configuration -------------------------------------------------------------------
 
 def apply(conf: zenoh.Config, directory: str | os.PathLike, role: str, acl_ids: Iterable[str] | None = None,
-          fleet_agents: Iterable[str] | None = None, tls_only: bool = True) -> None:
+          fleet_hosts: Iterable[Sequence[str]] = ()) -> None:
     """Make ``conf`` a mutual-TLS session holding ``role``'s certificate, with access control.
 
     Parameters
@@ -438,11 +477,11 @@ def apply(conf: zenoh.Config, directory: str | os.PathLike, role: str, acl_ids: 
     directory : the certificate folder (``init``)
     role : whose certificate and key the session presents, both listening and connecting
     acl_ids : the robot ids of the access control to enforce (``policy``); None: none
-    fleet_agents : the fleet agents of the access control, if any
-    tls_only : accept and open tls links only, so that a tcp/ endpoint cannot bypass authentication
-        (Zenoh then refuses to open a session with a tcp/ endpoint: "Unsupported protocol: tcp")
+    fleet_hosts : the fleet hosts of the access control, if any (``policy``)
 
-    A link is closed when either certificate expires (``close_link_on_expiration``).
+    The session accepts and opens tls links only, so that a tcp/ endpoint cannot bypass
+    authentication (Zenoh refuses to open it: "Unsupported protocol: tcp"). A link is closed when
+    either certificate expires (``close_link_on_expiration``).
     """
     folder = _folder(directory)
     missing = [str(folder / n) for n in (f"{CA}.pem", f"{role}.pem", f"{role}.key") if not (folder / n).is_file()]
@@ -455,16 +494,93 @@ def apply(conf: zenoh.Config, directory: str | os.PathLike, role: str, acl_ids: 
         ("transport/link/tls/listen_certificate", pem), ("transport/link/tls/listen_private_key", key),
         ("transport/link/tls/connect_certificate", pem), ("transport/link/tls/connect_private_key", key),
         ("transport/link/tls/enable_mtls", True),
-        ("transport/link/tls/close_link_on_expiration", True)]
-    if tls_only:
-        settings.append(("transport/link/protocols", ["tls"]))
+        ("transport/link/tls/close_link_on_expiration", True), ("transport/link/protocols", ["tls"])]
     if acl_ids is not None:
-        settings.append(("access_control", policy(acl_ids, fleet_agents)))
+        settings.append(("access_control", policy(acl_ids, fleet_hosts)))
     for name, value in settings:
         try:
             conf.insert_json5(name, json.dumps(value))
         except Exception as exc:  # zenoh raises its own error type with the parser's message
             raise ConfigError(f"Zenoh configuration {name}={value}: {exc}") from None
+
+
+# ---- user-password authentication (--auth FILE) ------------------------------------------
+
+def init_passwords(path: str | os.PathLike, ids: Iterable[str], force: bool = False) -> list[str]:
+    """Write a password file: one ``role:password`` line per role of ``ids`` (``role_names``), each
+    password 24 random bytes (``secrets``), the file mode 0600; an existing file is refused unless
+    ``force``. Returns the roles. A host needs only its own role's line (the robot agent, or the
+    router, which checks the others, all of them)."""
+    file = Path(path)
+    names = role_names(ids)
+    if file.exists() and not force:
+        raise ConfigError(f"password file {str(file)!r} exists (use --force to replace it)")
+    try:
+        file.unlink(missing_ok=True)
+        fd = os.open(file, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        with os.fdopen(fd, "w") as f:
+            f.writelines(f"{name}:{secrets.token_urlsafe(24)}\n" for name in names)
+        os.chmod(file, 0o600)
+    except OSError as exc:
+        raise ConfigError(f"password file {str(file)!r}: {exc.strerror or exc}") from None
+    return names
+
+
+def passwords(path: str | os.PathLike) -> dict[str, str]:
+    """The roles and passwords of a password file (``init_passwords``)."""
+    file = Path(path)
+    try:
+        lines = file.read_text().splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"password file {str(file)!r}: {exc}") from None
+    out: dict[str, str] = {}
+    for n, line in enumerate(lines, 1):
+        if not line.strip():
+            continue
+        user, sep, password = line.partition(":")
+        if not sep or not _ROLE.match(user) or not password:
+            raise ConfigError(f"password file {str(file)!r} line {n}: not ROLE:PASSWORD")
+        out[user] = password
+    return out
+
+
+def auth_robot_ids(path: str | os.PathLike, fleet_hosts: Iterable[Sequence[str]] = ()) -> list[str]:
+    """The robot ids that a password file has a ``robot-<id>`` line for, fleet agents left out."""
+    agents = {a for group in fleet_hosts for a in ([group] if isinstance(group, str) else group)}
+    ids = [r.removeprefix("robot-") for r in passwords(path) if r.startswith("robot-")]
+    return [r for r in ids if r not in agents]
+
+
+def apply_auth(conf: zenoh.Config, path: str | os.PathLike, role: str, acl_ids: Iterable[str] | None = None,
+               fleet_hosts: Iterable[Sequence[str]] = ()) -> None:
+    """Make ``conf`` a session that logs in as ``role`` with its password from the file and accepts
+    only the file's users, with access control by user name (``policy``). Weaker than ``apply``:
+    nothing is encrypted, the traffic can be read and the passwords are shared secrets in files."""
+    known = passwords(path)
+    if role not in known:
+        raise ConfigError(f"role {role!r}: no line in password file {str(path)!r} (roles there: "
+                          f"{', '.join(known) or 'none'})")
+    settings: list[tuple[str, Any]] = [("transport/auth/usrpwd", {
+        "user": role, "password": known[role], "dictionary_file": str(Path(path).resolve())})]
+    if acl_ids is not None:
+        settings.append(("access_control", policy(acl_ids, fleet_hosts, subject="usernames")))
+    for name, value in settings:
+        try:
+            conf.insert_json5(name, json.dumps(value))
+        except Exception as exc:
+            raise ConfigError(f"Zenoh configuration {name}: {exc}") from None
+
+
+def protect(conf: zenoh.Config, role: str, certificates: str | os.PathLike | None = None,
+            password_file: str | os.PathLike | None = None, acl_ids: Iterable[str] | None = None,
+            fleet_hosts: Iterable[Sequence[str]] = ()) -> None:
+    """``apply`` with the certificate folder, or ``apply_auth`` with the password file: exactly one."""
+    if certificates is not None and password_file is None:
+        apply(conf, certificates, role, acl_ids, fleet_hosts)
+    elif password_file is not None and certificates is None:
+        apply_auth(conf, password_file, role, acl_ids, fleet_hosts)
+    else:
+        raise ConfigError("give a certificate folder (--secure DIR) or a password file (--auth FILE), one of them")
 
 
 def check_loopback(endpoints: Sequence[str]) -> list[str]:

@@ -28,11 +28,12 @@ DEFAULT_PORT = 7447
 
 def add_arguments(parser: argparse.ArgumentParser, listen: list[str] | None = None,
                   connect: list[str] | None = None, modes: tuple[str, ...] = ("peer", "client"),
-                  role: str = "operator", guarded: bool = False) -> None:
+                  role: str = "operator", guarded: bool = False, acl: bool | None = None) -> None:
     """Add the Zenoh options, with the program's default endpoints (and no ``--zenoh-mode`` if
     the program has one mode, as ``hil router``), and the security options: ``--secure DIR`` (mutual
-    TLS with ``role``'s certificate, ``{id}`` standing for ``--id``; a ``guarded`` program, which
-    others command, also enforces the access control) and, for a guarded program, ``--insecure``."""
+    TLS with ``role``'s certificate, ``{id}`` standing for ``--id``), ``--auth FILE`` and ``--role``;
+    a ``guarded`` program, which others command, refuses to listen off loopback without them unless
+    ``--insecure``. A guarded program, or one with ``acl``, enforces the access control on its session."""
     g = parser.add_argument_group("zenoh")
     if modes:
         g.add_argument("--zenoh-mode", choices=modes, help="Zenoh session mode (default peer)")
@@ -49,13 +50,16 @@ def add_arguments(parser: argparse.ArgumentParser, listen: list[str] | None = No
     sec.add_argument("--secure", metavar="DIR", help="mutual TLS on tls/ endpoints with the certificates of DIR "
                      f"(hil secure init), presenting the role's (default {role})"
                      + ("; enforces the access control of DIR's roles" if guarded else ""))
-    sec.add_argument("--role", help=f"the certificate of DIR to present (default {role})")
+    sec.add_argument("--auth", metavar="FILE", help="user-password authentication instead, for sites without "
+                     "certificates (hil secure passwords; weaker: nothing is encrypted), logging in as the role"
+                     + ("; enforces the access control of FILE's roles" if guarded else ""))
+    sec.add_argument("--role", help=f"the certificate of DIR, or the user of FILE, to present (default {role})")
     if guarded:
         sec.add_argument("--insecure", action="store_true",
                          help="listen off loopback without --secure: anyone who reaches the port may command "
                          "the robot (closed lab networks only)")
     parser.set_defaults(_default_listen=listen or [], _default_connect=connect or [], _role=role,
-                        _guarded=guarded)
+                        _guarded=guarded, _acl=guarded if acl is None else acl)
 
 
 def config(args: argparse.Namespace) -> zenoh.Config:
@@ -73,8 +77,9 @@ def config(args: argparse.Namespace) -> zenoh.Config:
     else:
         conf = zenoh.Config()
         settings = [("mode", json.dumps("peer")), ("scouting/multicast/enabled", "false"),
-                    ("listen/endpoints", json.dumps(args._default_listen)),
-                    ("connect/endpoints", json.dumps(args._default_connect)), ("connect/timeout_ms", "2000")]
+                    ("listen/endpoints", json.dumps(_by_security(args, args._default_listen))),
+                    ("connect/endpoints", json.dumps(_by_security(args, args._default_connect))),
+                    ("connect/timeout_ms", "2000")]
     if args.zenoh_mode:
         settings.append(("mode", json.dumps(args.zenoh_mode)))
         if args.zenoh_mode == "client" and args.listen is None:  # a client does not listen
@@ -88,58 +93,79 @@ def config(args: argparse.Namespace) -> zenoh.Config:
         if not sep or not key:
             raise ConfigError(f"--cfg {item!r} is not of the form KEY:VALUE")
         settings.append((key, value))
-    _endpoints(args, settings)
     for key, value in settings:
         try:
             conf.insert_json5(key, value)
         except Exception as exc:
             raise ConfigError(f"Zenoh configuration {key}={value}: {exc}") from None
-    if getattr(args, "secure", None):
+    _check_endpoints(args, conf)
+    if getattr(args, "secure", None) or getattr(args, "auth", None):
         _secure(args, conf)
+    elif getattr(args, "fleet_host", None):
+        raise ConfigError("--fleet-host is the access control of --secure DIR or --auth FILE: give one of them")
     return conf
 
 
-def _endpoints(args: argparse.Namespace, settings: list[tuple[str, str]]) -> None:
-    """Endpoints as security asks: with ``--secure`` the defaults become tls/ and a given tcp/ one is
-    refused; without it, a guarded program listens off loopback only with ``--insecure``."""
-    secure = getattr(args, "secure", None)
-    last = {key: i for i, (key, _) in enumerate(settings)}  # the value in force of each key
-    for key in ("listen/endpoints", "connect/endpoints"):
-        if key not in last:
-            continue
-        i, value = last[key], settings[last[key]][1]
-        endpoints = json.loads(value)
-        given = (args.listen if key.startswith("listen") else args.connect) is not None
-        if secure and not given:
-            endpoints = ["tls/" + e.partition("/")[2] if e.startswith("tcp/") else e for e in endpoints]
-            settings[i] = (key, json.dumps(endpoints))
-        if secure and given:
-            plain = [e for e in endpoints if not e.startswith("tls/")]
-            if plain:
-                raise ConfigError(f"{plain[0]!r}: with --secure every endpoint is tls/ (e.g. tls/"
-                                  f"{plain[0].partition('/')[2]})")
-        if not secure and key.startswith("listen") and args._guarded and not getattr(args, "insecure", False):
-            from hil.transport import security
+def _by_security(args: argparse.Namespace, endpoints: list[str]) -> list[str]:
+    """A program's default endpoints, on tls/ under ``--secure``."""
+    if not getattr(args, "secure", None):
+        return endpoints
+    return ["tls/" + e.partition("/")[2] if e.startswith("tcp/") else e for e in endpoints]
 
-            exposed = security.check_loopback(endpoints)
-            if exposed:
-                raise ConfigError(f"listening on {exposed[0]!r}, off loopback, needs --secure DIR (mutual TLS and "
-                                  "access control; hil secure init) or --insecure (anyone who reaches the port "
-                                  "may command the robot)")
+
+def _endpoints_in(conf: zenoh.Config, key: str) -> list[str]:
+    """The endpoints of ``conf`` under ``key``: a list, or one per mode (every one of them)."""
+    value = json.loads(conf.get_json(key))
+    if isinstance(value, dict):
+        return [e for v in value.values() for e in (v if isinstance(v, list) else [v])]
+    return value if isinstance(value, list) else [value]
+
+
+def _check_endpoints(args: argparse.Namespace, conf: zenoh.Config) -> None:
+    """Endpoints as security asks, wherever they were set (options, ``--cfg``, the file): with
+    ``--secure`` every one is tls/; without ``--secure`` or ``--auth``, a guarded program listens off
+    loopback only with ``--insecure``."""
+    from hil.transport import security
+
+    secure, auth = getattr(args, "secure", None), getattr(args, "auth", None)
+    if secure and auth:
+        raise ConfigError(f"--secure {secure!r} and --auth {auth!r}: give one (mutual TLS, or user-password)")
+    listening = _endpoints_in(conf, "listen/endpoints")
+    if secure:
+        plain = [e for e in listening + _endpoints_in(conf, "connect/endpoints")
+                 if not (isinstance(e, str) and e.startswith("tls/"))]
+        if plain:
+            raise ConfigError(f"{plain[0]!r}: with --secure every endpoint is tls/ (e.g. tls/"
+                              f"{str(plain[0]).partition('/')[2]})")
+    elif not auth and args._guarded and not getattr(args, "insecure", False):
+        exposed = security.check_loopback(listening)
+        if exposed:
+            raise ConfigError(f"listening on {exposed[0]!r}, off loopback, needs --secure DIR (mutual TLS and "
+                              "access control; hil secure init) or --insecure (anyone who reaches the port "
+                              "may command the robot)")
 
 
 def _secure(args: argparse.Namespace, conf: zenoh.Config) -> None:
-    """Mutual TLS with the role's certificate; a guarded program also enforces the access control
-    of the robot ids it serves (a robot agent: its own; a router: every id of the folder). A robot
-    agent that is a client of a router leaves it to the router, whose links carry every role's traffic."""
+    """Mutual TLS with the role's certificate (or, with ``--auth``, a login as the role); a program
+    with access control enforces it for the robot ids it serves (a robot agent or controller: its
+    own; a router: every robot of the folder or file, and the ``--fleet-host`` groups). A client of
+    a router leaves it to the router, whose links carry every role's traffic."""
     from hil.transport import security
 
-    role = args.role or args._role.format(id=getattr(args, "id", ""))
+    role = args.role or args._role.format(**vars(args))
+    auth, fleet_hosts = getattr(args, "auth", None), getattr(args, "fleet_host", None) or []
     acl_ids = None
-    if args._guarded and args.zenoh_mode != "client":
+    # user-password logins go one way (the connecting side logs in): a controller, which connects,
+    # never learns the robot's user name, so it enforces the access control under --secure only
+    if args._acl and getattr(args, "zenoh_mode", None) != "client" and (args.secure or args._guarded):
         robot_id = getattr(args, "id", None)
-        acl_ids = [robot_id] if robot_id else security.robot_ids(args.secure)
-    security.apply(conf, args.secure, role, acl_ids)
+        acl_ids = [robot_id] if robot_id else (security.robot_ids(args.secure, fleet_hosts) if args.secure
+                                               else security.auth_robot_ids(auth, fleet_hosts))
+        if not acl_ids and not fleet_hosts:
+            where = f"--secure {args.secure!r}" if args.secure else f"--auth {auth!r}"
+            raise ConfigError(f"{where} names no robot (no robot-<id> certificate or user) and no --fleet-host: "
+                              "the access control would deny everything")
+    security.protect(conf, role, args.secure, auth, acl_ids, fleet_hosts)
 
 
 class Presence:

@@ -1,4 +1,4 @@
-"""A process holding a certificate of the deployment that puts forged commands on a robot's cmd key
+"""A process holding a certificate (or a password) of the deployment that puts forged commands on a robot's cmd key
 until it is terminated (used by the tests): well-formed, finite, with sequence numbers above any
 controller's, for the run ids 0-999 in turn, once it is connected. It prints how many it put, and
 to how many peers."""
@@ -18,14 +18,15 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--connect", required=True)
     ap.add_argument("--id", required=True)
-    ap.add_argument("--secure", required=True)
+    ap.add_argument("--secure")
+    ap.add_argument("--auth")
     ap.add_argument("--role", required=True)
     args = ap.parse_args()
     conf = zenoh.Config()
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("listen/endpoints", "[]")
     conf.insert_json5("connect/endpoints", json.dumps([args.connect]))
-    security.apply(conf, args.secure, args.role)
+    security.protect(conf, args.role, args.secure, args.auth)
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     put = 0

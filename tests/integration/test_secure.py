@@ -53,3 +53,39 @@ def test_without_a_certificate_or_with_another_cas_nothing_reaches_the_robot(sto
     for args in (["--secure", foreign, "--connect", ep], ["--connect", "tcp/" + ep.partition("/")[2]]):
         r = hil("channel", "show", "--id", "s3", "--json", *args)
         assert r.returncode != 0, (args, r.stdout)
+
+
+def test_with_user_password_only_the_robots_own_controller_drives_it(stop_all, tmp_path):
+    file = tmp_path / "pw.txt"
+    security.init_passwords(file, ["u1"])
+    known = security.passwords(file)
+    own = {}
+    for role in ("controller-u1", "operator"):  # each host holds its own line only
+        own[role] = tmp_path / f"{role}.txt"
+        own[role].write_text(f"{role}:{known[role]}\n")
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    stop_all.append(start("robot", "--id", "u1", "--listen", ep, "--auth", str(file)))
+    forger = subprocess.Popen([sys.executable, str(FORGER), "--connect", ep, "--id", "u1", "--auth",
+                               str(own["operator"]), "--role", "operator"], stdout=subprocess.PIPE, text=True)
+    stop_all.append(forger)
+    r = hil("controller", "--id", "u1", "--scenario", "ch4-circle", "--mode", "ca", "--set", "T=5", "--json",
+            "--connect", ep, "--auth", str(own["controller-u1"]))
+    assert r.returncode == 0, r.stderr[-3000:]
+    forger.terminate()
+    forged = json.loads(forger.communicate(timeout=30)[0])
+    assert forged["peers"] >= 1 and forged["put"] > 0, forged
+    runs = json.loads(r.stdout)["runs"]
+    assert all(run["dropped_commands"] == {} for run in runs)
+    assert_same_figures(runs, sim_figures("ch4-circle", "ca", [("T", 5.0)]))
+
+
+def test_a_secured_fleet_gives_the_figures_of_hil_sim(tmp_path):
+    args = ("ch6-consensus", "--set", "T=5", "--json")
+    sim = hil("sim", *args)
+    certs = str(tmp_path / "certs")  # made by hil fleet run
+    fleet = hil("fleet", "run", *args, "--processes", "2", "--secure", certs, "--port", str(free_port()))
+    assert fleet.returncode == 0, fleet.stderr[-3000:]
+    assert "robot-fleet-f1" in security.roles(certs)
+    runs = json.loads(fleet.stdout)["runs"]
+    assert [r.pop("processes") for r in runs] == [2] * len(runs)
+    assert runs == json.loads(sim.stdout)["runs"]

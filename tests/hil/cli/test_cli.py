@@ -5,7 +5,8 @@ import sys
 import pytest
 
 from hil import scenarios
-from hil.cli import main
+from hil.cli import build_parser, main
+from hil.errors import ConfigError
 from hil.strict_feedback import benchmark
 
 
@@ -230,11 +231,15 @@ def test_sim_runs_a_fleet_in_table_6_1_s_layout_and_as_json(tmp_path):
         f"ch6-consensus-run1-{k}.png" for k in ("controls", "errors", "iet", "triggers", "xy")]
 
 
-def test_a_robot_agent_or_router_off_loopback_needs_secure_or_insecure(capsys):
-    for args in (["robot", "--listen", "tcp/0.0.0.0:7447"], ["router", "--listen", "tcp/10.1.2.3:7447"]):
+def test_a_robot_agent_or_router_off_loopback_needs_secure_or_insecure(tmp_path, capsys):
+    config = tmp_path / "zenoh.json5"
+    config.write_text('{ listen: { endpoints: ["tcp/0.0.0.0:7447"] } }')
+    for args in (["robot", "--listen", "tcp/0.0.0.0:7447"], ["router", "--listen", "tcp/10.1.2.3:7447"],
+                 ["robot", "--cfg", "listen/endpoints:['tcp/0.0.0.0:7447']"],  # JSON5, as --cfg takes
+                 ["robot", "--zenoh-config", str(config)]):
         assert main(args) == 2
         err = capsys.readouterr().err
-        assert "--secure DIR" in err and "--insecure" in err and args[2] in err, err
+        assert "--secure DIR" in err and "--insecure" in err and "'tcp/" in err, err
 
 
 def test_secure_init_show_policy(tmp_path, capsys):
@@ -250,3 +255,38 @@ def test_secure_init_show_policy(tmp_path, capsys):
     assert policy["default_permission"] == "deny" and policy["enabled"] is True
     assert main(["robot", "--id", "r1", "--secure", certs, "--listen", "tcp/127.0.0.1:7447"]) == 2
     assert "with --secure every endpoint is tls/" in capsys.readouterr().err
+
+
+def test_secure_passwords_and_the_auth_options(tmp_path, capsys):
+    pw = str(tmp_path / "pw.txt")
+    assert main(["secure", "passwords", pw, "--id", "r1"]) == 0 and "5 roles" in capsys.readouterr().out
+    assert main(["secure", "passwords", pw, "--id", "r1"]) == 2 and "--force" in capsys.readouterr().err
+    assert main(["secure", "policy", "--auth", pw]) == 0
+    policy = json.loads(capsys.readouterr().out)
+    assert {s["usernames"][0] for s in policy["subjects"]} == {"robot-r1", "controller-r1", "operator", "observer"}
+    assert main(["secure", "policy"]) == 2 and "give DIR" in capsys.readouterr().err
+    assert main(["secure", "policy", "--auth", pw, "--fleet-host", "fleet:leader,f1", "--fleet-host", "fleet:f2"]) == 0
+    assert "robot-fleet-f2" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exit_:
+        main(["router", "--fleet-host", "fleet:f0", "--auth", pw])
+    assert exit_.value.code == 2 and "'f0'" in capsys.readouterr().err
+    certs = str(tmp_path / "certs")
+    assert main(["secure", "init", certs, "--id", "r1"]) == 0
+    assert main(["robot", "--id", "r1", "--secure", certs, "--auth", pw, "--listen", "tls/127.0.0.1:7447"]) == 2
+    assert "give one" in capsys.readouterr().err
+
+
+def test_auth_satisfies_the_off_loopback_guard_and_logs_in_as_the_role(tmp_path):
+    from hil.transport import zenoh_session
+
+    pw = str(tmp_path / "pw.txt")
+    assert main(["secure", "passwords", pw, "--id", "r1"]) == 0
+    args = build_parser().parse_args(["robot", "--id", "r1", "--auth", pw, "--listen", "tcp/0.0.0.0:7447"])
+    conf = zenoh_session.config(args)
+    assert json.loads(conf.get_json("transport/auth/usrpwd/user")) == "robot-r1"
+    assert json.loads(conf.get_json("access_control/default_permission")) == "deny"
+    args = build_parser().parse_args(["controller", "--id", "r1", "--auth", pw, "--scenario", "ch4-circle"])
+    assert json.loads(zenoh_session.config(args).get_json("transport/auth/usrpwd/user")) == "controller-r1"
+    args = build_parser().parse_args(["fleet", "host", "ch6-consensus", "--agents", "f2,f3", "--auth", pw])
+    with pytest.raises(ConfigError, match="'robot-fleet-f2': no line"):  # a fleet host logs in as its first agent
+        zenoh_session.config(args)

@@ -20,7 +20,7 @@ from hil.transport import security
 from hil.transport.zenoh_session import close_session
 from tests.waiting import POLL, connected, matched, until
 
-ROLES = ["controller-r1", "controller-r2", "observer", "operator", "robot-r1", "robot-r2"]
+ROLES = ["controller-r1", "controller-r2", "observer", "operator", "robot-r1", "robot-r2", "router"]
 PAST = datetime.datetime.now(datetime.UTC) - datetime.timedelta(days=400)  # + 365 days: expired a month ago
 QUIET = 2.5  # [s] that something denied must stay undone
 
@@ -50,10 +50,10 @@ def certs(tmp_path_factory):
 def test_init_writes_a_ca_and_one_certificate_and_key_per_role(tmp_path):
     written = security.init(tmp_path / "pki", ["r1"], hosts=["robot1.lan", "10.0.0.2", "::1"])
     folder = tmp_path / "pki"
-    names = ["ca", "robot-r1", "controller-r1", "operator", "observer"]
+    names = ["ca", "robot-r1", "controller-r1", "operator", "observer", "router"]
     assert written == [folder / f"{n}{ext}" for n in names for ext in (".pem", ".key")]
     assert sorted(p.name for p in folder.iterdir()) == sorted(p.name for p in written)  # one flat folder
-    assert security.roles(folder) == ["controller-r1", "observer", "operator", "robot-r1"]
+    assert security.roles(folder) == ["controller-r1", "observer", "operator", "robot-r1", "router"]
     for n in names:
         assert stat.S_IMODE((folder / f"{n}.key").stat().st_mode) == 0o600
         assert stat.S_IMODE((folder / f"{n}.pem").stat().st_mode) == 0o644
@@ -85,7 +85,7 @@ def test_init_refuses_a_non_empty_folder_unless_forced(tmp_path):
     security.init(tmp_path, ["r1"], force=True)
     old_ca = (tmp_path / "ca.pem").read_bytes()
     security.init(tmp_path, ["r2"], force=True)  # the old certificates and keys go, other files stay
-    assert security.roles(tmp_path) == ["controller-r2", "observer", "operator", "robot-r2"]
+    assert security.roles(tmp_path) == ["controller-r2", "observer", "operator", "robot-r2", "router"]
     assert (tmp_path / "ca.pem").read_bytes() != old_ca
     assert (tmp_path / "notes.txt").read_text() == "mine"
 
@@ -188,7 +188,7 @@ def _allowed(role: str, message: str, flow: str, key: str, ids=("r1", "r2")) -> 
 def test_the_policy_denies_by_default_and_names_subjects_by_certificate():
     acl = security.policy(["r1", "r2"])
     assert acl["enabled"] is True and acl["default_permission"] == "deny"
-    assert {s["cert_common_names"][0] for s in acl["subjects"]} == set(ROLES)
+    assert {s["cert_common_names"][0] for s in acl["subjects"]} == set(ROLES) - {"router"}  # it enforces
     rules = {r["id"]: r for r in acl["rules"]}
     assert len(rules) == len(acl["rules"])
     for rule in acl["rules"]:
@@ -220,21 +220,48 @@ def test_each_role_may_send_only_its_own_messages():
     assert _allowed("controller-r1", "put", "egress", "hil/r1/state")  # it reads the state
 
 
-def test_fleet_agents_act_for_each_other_with_their_own_certificates():
-    rows = security.rules_table([], ["F-leader", "F-f1"])
-    assert {r for r, *_ in rows} == {"robot-F-*"}
-    assert ("robot-F-*", ("put",), "hil/F-leader/state", "ingress") in rows  # a host runs any agents
-    assert ("robot-F-*", ("declare_queryable", "reply"), "hil/F-f1/history", "ingress") in rows
-    assert ("robot-F-*", ("declare_liveliness_subscriber", "liveliness_query"), "hil/F-$*/alive/*", "ingress") in rows
-    assert security.policy([], ["F-leader", "F-f1"])["subjects"] == [
-        {"id": "s-robot-F-*", "cert_common_names": ["robot-F-leader", "robot-F-f1"]}]
-    with pytest.raises(ConfigError, match="'leader'"):
-        security.policy([], ["leader"])
+def test_a_fleet_host_may_put_only_its_own_agents_keys_and_read_its_fleets():
+    rows = security.rules_table([], [["F-leader", "F-f2"], ["F-f1"]])
+    assert {r for r, *_ in rows} == {"robot-F-leader", "robot-F-f1"}  # a host presents its first agent's
+    puts = {(r, k) for r, m, k, flow in rows if m == ("put",) and flow == "ingress"}
+    assert puts == {("robot-F-leader", "hil/F-leader/state"), ("robot-F-leader", "hil/F-f2/state"),
+                    ("robot-F-f1", "hil/F-f1/state"), ("robot-F-leader", "hil/F-leader/telemetry/summary"),
+                    ("robot-F-leader", "hil/F-f2/telemetry/summary"), ("robot-F-f1", "hil/F-f1/telemetry/summary")}
+    assert ("robot-F-f1", ("declare_subscriber",), "hil/F-$*/state", "ingress") in rows  # it reads the others
+    assert ("robot-F-f1", ("declare_queryable", "reply"), "hil/F-f1/history", "ingress") in rows
+    assert not [row for row in rows if row[1] == ("declare_queryable", "reply") and row[0] == "robot-F-f1"
+                and row[3] == "ingress" and row[2] != "hil/F-f1/history"]
+    assert security.policy([], [["F-f1"]], subject="usernames")["subjects"] == [
+        {"id": "s-robot-F-f1", "usernames": ["robot-F-f1"]}]
+    for hosts, match in (([["leader"]], "'leader'"), ([["F-f1"], ["F-f1"]], "two hosts"),
+                         ([["F-f1", "G-f2"]], "2 fleets")):
+        with pytest.raises(ConfigError, match=match):
+            security.policy([], hosts)
+
+
+def test_a_password_file_has_one_random_password_per_role_and_is_private(tmp_path):
+    file = tmp_path / "pw.txt"
+    assert security.init_passwords(file, ["r1"]) == ["robot-r1", "controller-r1", "operator", "observer", "router"]
+    assert stat.S_IMODE(file.stat().st_mode) == 0o600
+    known = security.passwords(file)
+    assert list(known) == security.role_names(["r1"]) and len(set(known.values())) == 5
+    assert all(len(p) >= 32 for p in known.values())
+    assert security.auth_robot_ids(file) == ["r1"]
+    with pytest.raises(ConfigError, match="exists"):
+        security.init_passwords(file, ["r1"])
+    security.init_passwords(file, ["r1"], force=True)
+    assert security.passwords(file) != known  # new passwords
+    (tmp_path / "bad.txt").write_text("operator:x\nno colon here\n")
+    with pytest.raises(ConfigError, match="line 2: not ROLE:PASSWORD"):
+        security.passwords(tmp_path / "bad.txt")
+    with pytest.raises(ConfigError, match="'robot-r2': no line"):
+        security.apply_auth(zenoh.Config(), file, "robot-r2")
 
 
 # ---- real sessions ---------------------------------------------------------------------------
 
-def _open(folder, role: str | None, listen=(), connect=(), acl=None, fleet=None, mode: str = "peer") -> zenoh.Session:
+def _open(folder, role: str | None, listen=(), connect=(), acl=None, fleet=(), mode: str = "peer",
+          auth=None) -> zenoh.Session:
     conf = zenoh.Config()
     conf.insert_json5("mode", json.dumps(mode))
     conf.insert_json5("scouting/multicast/enabled", "false")
@@ -242,7 +269,7 @@ def _open(folder, role: str | None, listen=(), connect=(), acl=None, fleet=None,
     conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
     conf.insert_json5("connect/timeout_ms", "0")  # open at once; a peer goes on trying to connect
     if role is not None:
-        security.apply(conf, folder, role, acl_ids=acl, fleet_agents=fleet)
+        security.protect(conf, role, folder, auth, acl_ids=acl, fleet_hosts=fleet)
     return zenoh.open(conf)
 
 
@@ -345,7 +372,7 @@ def test_fleet_hosts_reach_each_other_through_a_router_enforcing_the_fleet_polic
     agents = ["F-leader", "F-f1"]
     security.init(tmp_path, agents)
     ep = f"tls/127.0.0.1:{free_port()}"
-    router = sessions(tmp_path, "robot-F-leader", listen=[ep], acl=[], fleet=agents, mode="router")
+    router = sessions(tmp_path, "router", listen=[ep], acl=[], fleet=[["F-leader"], ["F-f1"]], mode="router")
     summaries: list[str] = []
     router.declare_subscriber("hil/F-$*/telemetry/summary", lambda s: summaries.append(str(s.key_expr)))
     leader = sessions(tmp_path, "robot-F-leader", connect=[ep], mode="client")
@@ -364,6 +391,68 @@ def test_fleet_hosts_reach_each_other_through_a_router_enforcing_the_fleet_polic
     history = [r.ok.payload.to_bytes() for r in follower.get("hil/F-leader/history", timeout=2.0) if r.ok]
     assert history == [b"k=0"]
     mine = {"hil/F-f1/telemetry/summary"}
-    _never(lambda: (follower.put("hil/G-f1/telemetry/summary", b"{}"), set(summaries) - mine)[1], 1.0,
-           "another fleet's summary")
+
+    def forged():
+        follower.put("hil/G-f1/telemetry/summary", b"{}")  # another fleet's agent
+        follower.put("hil/F-leader/telemetry/summary", b"{}")  # another host's agent
+        return set(summaries) - mine
+
+    _never(forged, 1.0, "a summary the follower's host may not put")
     token.undeclare()
+
+
+def test_with_user_password_only_the_robots_own_controller_commands_it(tmp_path, sessions):
+    """--auth FILE: a session logs in as its role; the robot's session checks the password and
+    enforces the policy by user name. A wrong password reaches no peer; the operator's put is dropped."""
+    file = tmp_path / "pw.txt"
+    security.init_passwords(file, ["r1"])
+    known = security.passwords(file)
+    own = {}
+    for role, password in (("controller-r1", known["controller-r1"]), ("operator", known["operator"]),
+                           ("controller-r1-bad", "wrong")):
+        own[role] = tmp_path / f"{role}.txt"  # each host holds its own line only
+        own[role].write_text(f"{role.removesuffix('-bad')}:{password}\n")
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    robot = sessions(None, "robot-r1", listen=[ep], acl=["r1"], auth=file)
+    cmd: list[bytes] = []
+    robot.declare_subscriber("hil/r1/cmd", lambda s: cmd.append(s.payload.to_bytes()))
+    controller = sessions(None, "controller-r1", connect=[ep], auth=own["controller-r1"])
+    operator = sessions(None, "operator", connect=[ep], auth=own["operator"])
+    bad = sessions(None, "controller-r1", connect=[ep], auth=own["controller-r1-bad"])
+    connected(controller, operator)
+    until(lambda: (controller.put("hil/r1/cmd", b"controller-r1"), cmd)[1], what="the controller's command")
+    _never(lambda: (operator.put("hil/r1/cmd", b"operator"), bad.put("hil/r1/cmd", b"bad"),
+                    set(cmd) - {b"controller-r1"})[2] or list(bad.info.peers_zid()), 1.0,
+           "a command from the operator, or a session with a wrong password")
+
+
+def test_a_router_knows_the_robots_by_their_certificates_and_a_renewal_keeps_its_hosts(tmp_path):
+    security.init(tmp_path, ["r1", "F-leader"], hosts=["robot1.lan", "10.0.0.2"])
+    (tmp_path / "robot-r1.key").unlink()  # a router's host holds the robots' certificates, not their keys
+    assert security.robot_ids(tmp_path) == ["F-leader", "r1"]
+    assert security.robot_ids(tmp_path, [["F-leader"]]) == ["r1"]  # a fleet agent is not a robot
+    security.issue(tmp_path, "controller-r1")  # renewed: the same hosts
+    renewed = {c["role"]: c for c in security.show(tmp_path)}["controller-r1"]
+    assert set(renewed["hosts"]) == {"robot1.lan", "localhost", "10.0.0.2", "127.0.0.1"}
+
+
+def test_ensure_makes_a_missing_folder_and_names_the_roles_an_existing_one_lacks(tmp_path):
+    security.ensure(tmp_path / "new", ["demo"])
+    assert {"robot-demo", "controller-demo"} <= set(security.roles(tmp_path / "new"))
+    security.ensure(tmp_path / "new", ["demo"])  # complete: nothing to do
+    with pytest.raises(ConfigError, match="no certificate and key for controller-r9, robot-r9 .*--id r9"):
+        security.ensure(tmp_path / "new", ["r9"])
+
+
+def test_a_controller_session_takes_states_from_its_robot_only(certs, sessions):
+    """hil controller under --secure enforces the policy too: a certificate holder that reaches it
+    (here the observer, and r2's robot) cannot feed it forged states."""
+    ep = f"tls/127.0.0.1:{free_port()}"
+    controller = sessions(certs, "controller-r1", listen=[ep], acl=["r1"])
+    remote = {role: sessions(certs, role, connect=[ep]) for role in ("robot-r1", "robot-r2", "observer")}
+    connected(*remote.values())
+    states: list[bytes] = []
+    controller.declare_subscriber("hil/r1/state", lambda s: states.append(s.payload.to_bytes()))
+    until(lambda: (remote["robot-r1"].put("hil/r1/state", b"robot-r1"), states)[1], what="r1's state")
+    _never(lambda: (remote["robot-r2"].put("hil/r1/state", b"robot-r2"), remote["observer"].put(
+        "hil/r1/state", b"observer"), set(states) - {b"robot-r1"})[2], 1.0, "a forged state")
