@@ -159,8 +159,12 @@ def _secure(args: argparse.Namespace, conf: zenoh.Config) -> None:
     # never learns the robot's user name, so it enforces the access control under --secure only
     if args._acl and getattr(args, "zenoh_mode", None) != "client" and (args.secure or args._guarded):
         robot_id = getattr(args, "id", None)
-        acl_ids = [robot_id] if robot_id else (security.robot_ids(args.secure, fleet_hosts) if args.secure
-                                               else security.auth_robot_ids(auth, fleet_hosts))
+        if robot_id:
+            acl_ids = [robot_id]
+        elif args.secure:
+            acl_ids = security.robot_ids(args.secure, fleet_hosts)
+        else:
+            acl_ids = security.auth_robot_ids(auth or "", fleet_hosts)
         if not acl_ids and not fleet_hosts:
             where = f"--secure {args.secure!r}" if args.secure else f"--auth {auth!r}"
             raise ConfigError(f"{where} names no robot (no robot-<id> certificate or user) and no --fleet-host: "
