@@ -208,6 +208,11 @@ class RobotNode:
         zid = request.controller.rsplit("/", 1)[-1]
         active = runs.ActiveRun(request.run, keys.channel(rid, f"controller/{zid}"), ChannelSwitch(desc), agent,
                                 transport, clock)
+        # its query can overtake its token: a run starts once the controller is seen up, or it would end at once
+        if not self._watch.wait(self.timeout, request.controller):
+            transport.close()
+            self._refuse(request, "the controller's liveliness token did not arrive")
+            return False
         with request.lock:
             if request.cancelled:
                 transport.close()

@@ -188,10 +188,10 @@ class Presence:
                 self.up.discard(str(sample.key_expr))
             self._changed.notify_all()
 
-    def wait(self, timeout: float) -> bool:
-        """Until a token is up (True), or ``timeout`` [s] has passed (False)."""
+    def wait(self, timeout: float, key: str | None = None) -> bool:
+        """Until a token is up (``key``'s, or any), True, or ``timeout`` [s] has passed (False)."""
         with self._changed:
-            return self._changed.wait_for(lambda: bool(self.up), timeout=timeout)
+            return self._changed.wait_for(lambda: key in self.up if key else bool(self.up), timeout=timeout)
 
     def undeclare(self) -> None:
         self._sub.undeclare()

@@ -21,6 +21,7 @@ def main() -> None:
     ap.add_argument("--secure")
     ap.add_argument("--auth")
     ap.add_argument("--role", required=True)
+    ap.add_argument("--ready", help="a file to create once connected")
     args = ap.parse_args()
     conf = zenoh.Config()
     conf.insert_json5("scouting/multicast/enabled", "false")
@@ -34,6 +35,8 @@ def main() -> None:
         while not session.info.peers_zid() and not stop.wait(0.05):
             pass  # connected to the robot agent first, or the test proves nothing
         peers = len(session.info.peers_zid())
+        if args.ready and peers:
+            open(args.ready, "w").close()
         while not stop.is_set():
             cmd = {"v": 1, "type": "cmd", "run": put % 1000, "seq": 10**6 + put, "t": 0.0, "u": [-0.321, 0.6458],
                    "theta_norm": 1.0, "g_norm": 1.0, "alpha1": [0.0, 0.0], "state_seq": -1, "cfg": 1}

@@ -19,10 +19,12 @@ def test_only_the_robots_own_controller_drives_it_and_the_operator_reads_and_sto
     ep = f"tls/127.0.0.1:{free_port()}"
     secure = ["--secure", certs, "--connect", ep]
     stop_all.append(start("robot", "--id", "s1", "--listen", ep, "--secure", certs))
+    roles = ("operator", "controller-s2", "observer")
     forgers = [subprocess.Popen([sys.executable, str(FORGER), "--connect", ep, "--id", "s1", "--secure", certs,
-                                 "--role", role], stdout=subprocess.PIPE, text=True)
-               for role in ("operator", "controller-s2", "observer")]
+                                 "--role", role, "--ready", str(tmp_path / role)], stdout=subprocess.PIPE, text=True)
+               for role in roles]
     stop_all.extend(forgers)
+    until(lambda: all((tmp_path / role).exists() for role in roles), 60, "the forgers connected")
     r = hil("controller", "--id", "s1", "--scenario", "ch4-circle", "--mode", "ca", "--set", "T=5", "--json", *secure)
     assert r.returncode == 0, r.stderr[-3000:]
     runs = json.loads(r.stdout)["runs"]
@@ -66,8 +68,10 @@ def test_with_user_password_only_the_robots_own_controller_drives_it(stop_all, t
     ep = f"tcp/127.0.0.1:{free_port()}"
     stop_all.append(start("robot", "--id", "u1", "--listen", ep, "--auth", str(file)))
     forger = subprocess.Popen([sys.executable, str(FORGER), "--connect", ep, "--id", "u1", "--auth",
-                               str(own["operator"]), "--role", "operator"], stdout=subprocess.PIPE, text=True)
+                               str(own["operator"]), "--role", "operator", "--ready", str(tmp_path / "ready")],
+                              stdout=subprocess.PIPE, text=True)
     stop_all.append(forger)
+    until(lambda: (tmp_path / "ready").exists(), 60, "the forger connected")
     r = hil("controller", "--id", "u1", "--scenario", "ch4-circle", "--mode", "ca", "--set", "T=5", "--json",
             "--connect", ep, "--auth", str(own["controller-u1"]))
     assert r.returncode == 0, r.stderr[-3000:]
