@@ -211,16 +211,23 @@ class ControllerNode:
 
 
 def main(conf: zenoh.Config, robot_id: str, descriptors: list[RunDescriptor], timeout: float = 10.0) -> list[dict]:
-    """Run every descriptor in turn against robot ``robot_id``; their figures. Raises RunFailed."""
+    """Run every descriptor in turn against robot ``robot_id``; their figures. Raises RunFailed, with
+    the figures of the runs done before it in ``completed``."""
     try:
         session = open_session(conf, timeout)
     except SessionUnavailable as exc:
         raise RunFailed(str(exc)) from None
     try:
         node = ControllerNode(session, robot_id, timeout)
+        done: list[dict] = []
         try:
             node.wait_for_robot()
-            return [node.run(i, desc) for i, desc in enumerate(descriptors)]
+            for i, desc in enumerate(descriptors):
+                done.append(node.run(i, desc))
+            return done
+        except RunFailed as exc:
+            exc.completed = done
+            raise
         finally:
             node.close()
     finally:

@@ -33,7 +33,10 @@ OFFSET_WINDOW = 500  # states over which the real-time clock offset is the minim
 
 
 class RunFailed(Exception):
-    """The robot did not appear, refused the run, or vanished; the message says which."""
+    """The robot did not appear, refused the run, or vanished; the message says which. ``completed``
+    holds the figures of the runs that ended before it (``controller_agent.process.main``)."""
+
+    completed: list[dict] = []
 
 
 @dataclass

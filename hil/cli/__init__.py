@@ -10,14 +10,18 @@ import signal
 import sys
 from collections.abc import Sequence
 
-from hil.cli import agents, console, demo, fleet, router, secure, sim
+from hil.cli import agents, console, demo, fleet, router, secure, sim, sweep
 from hil.errors import ConfigError
 
-GROUPS = (sim, agents, demo, console, fleet, router, secure)
+GROUPS = (sim, sweep, agents, demo, console, fleet, router, secure)
+LOG_LEVELS = ("debug", "info", "warning", "error")
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hil", description="Networked event-triggered control of mobile robots.")
+    parser.add_argument("--log-level", choices=LOG_LEVELS, default="info",
+                        help="the least severe log lines shown (default info; hil demo runs its agents at warning)")
+    parser.add_argument("--log-file", metavar="FILE", help="append the log lines to FILE instead of stderr")
     sub = parser.add_subparsers(dest="command", required=True)
     for group in GROUPS:
         group.register(sub)
@@ -33,7 +37,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if getattr(args, "agent", False):
         _exit_on_sigterm()
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s", stream=sys.stderr)
+    try:
+        handler = logging.FileHandler(args.log_file) if args.log_file else logging.StreamHandler(sys.stderr)
+    except OSError as exc:
+        print(f"hil {args.command}: error: --log-file {args.log_file!r}: {exc.strerror}", file=sys.stderr)
+        return 2
+    logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(name)s: %(message)s", handlers=[handler])
     try:
         return args.func(args)
     except KeyboardInterrupt:

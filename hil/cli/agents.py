@@ -89,6 +89,8 @@ def cmd_controller(args: argparse.Namespace) -> int:
         figures = process.main(zenoh_session.config(args), args.id, [s for s in scenario.runs],
                                args.timeout)
     except process.RunFailed as exc:
+        if exc.completed:  # what was done is kept: the figures of the runs before the failure
+            common.print_figures(args, scenario, exc.completed)
         return common.fail(args, exc)
     common.print_figures(args, scenario, figures)
     return 0

@@ -266,6 +266,15 @@ def fail(args: argparse.Namespace, why: object, command: str | None = None) -> i
     return 1
 
 
+def progress(total: int, unit: str, quiet: bool):
+    """A progress bar (tqdm) of ``total`` items on stderr, shown only when stderr is a terminal and
+    not ``quiet``; a context manager whose ``update(1)`` marks an item done."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit=unit, file=sys.stderr, disable=quiet or not sys.stderr.isatty(), leave=False,
+                dynamic_ncols=True)
+
+
 def robot_scenario(args: argparse.Namespace, name: str):
     """A robot scenario with the command line's changes applied (--set, --delay-*, --netem-*, --seed,
     --clock, --mode, --zeta), validated."""

@@ -25,6 +25,8 @@ def register(sub) -> None:
     common.timeout_option(demo, "the agents' timeout for each other [s]")
     demo.add_argument("--secure", metavar="DIR", help="run over mutual TLS with access control, the certificates "
                       "of DIR (made with hil secure init --id demo if DIR does not exist)")
+    demo.add_argument("-v", "--verbose", action="store_true",
+                      help="show the agents' routine log lines (run started, zero velocity commanded)")
     demo.set_defaults(func=cmd_demo, agent=True)
 
 
@@ -70,6 +72,11 @@ def run(args, scenario, robot_id: str = "demo") -> tuple[int, list[dict] | None]
     endpoint = f"{'tls' if args.secure else 'tcp'}/127.0.0.1:{free_port()}"
     secure = _certificates(args.secure, robot_id) if args.secure else []
     hil = [sys.executable, "-m", "hil.cli"]
+    """Start both agents, run ``scenario``; (exit code, the figures of the runs done: all of them, or,
+    if the controller failed, those before the failure, None if none)."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    level = "info" if getattr(args, "verbose", False) else "warning"  # the table and nothing else, unless amiss
+    hil = [sys.executable, "-m", "hil.cli", "--log-level", level]
     robot = subprocess.Popen([*hil, "robot", "--id", robot_id, "--listen", endpoint,
                               "--runs", str(len(scenario.runs)), *secure], stdin=subprocess.DEVNULL)
     ctrl = None
@@ -85,5 +92,6 @@ def run(args, scenario, robot_id: str = "demo") -> tuple[int, list[dict] | None]
             robot.wait(timeout=10)
     if ctrl.returncode != 0:
         print(f"hil demo: the controller agent failed (exit {ctrl.returncode})", file=sys.stderr)
-        return ctrl.returncode, None
+        completed = json.loads(ctrl.stdout)["runs"] if ctrl.stdout.strip() else None  # the runs done before
+        return ctrl.returncode, completed
     return 0, json.loads(ctrl.stdout)["runs"]

@@ -26,6 +26,7 @@ def register(sub) -> None:
     common.run_options(sim)
     common.json_option(sim)
     sim.add_argument("--plots", metavar="DIR", help="write PNG figures into DIR")
+    sim.add_argument("-q", "--quiet", action="store_true", help="no progress bar (shown on a terminal's stderr)")
     sim.set_defaults(func=cmd_sim)
 
 
@@ -54,7 +55,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
     scenario = common.robot_scenario(args, args.scenario)
     if args.plots:
         common.make_directory(args.plots)
-    results = [sim.run(desc) for desc in scenario.runs]
+    results = _each(args, sim.run, scenario.runs)
     return _emit(args, scenario, results, None, "hil.mobile.plots")
 
 
@@ -70,7 +71,7 @@ def _sim_benchmark(args: argparse.Namespace) -> int:
     bench = scenarios.load(args.scenario, list(args.set) + seed, zetas=args.zeta)
     if args.plots:
         common.make_directory(args.plots)
-    results = [benchmark.simulate_run(run) for run in bench.runs]
+    results = _each(args, benchmark.simulate_run, bench.runs)
     return _emit(args, bench, results, report.table, "hil.strict_feedback.plots")
 
 
@@ -81,8 +82,19 @@ def _sim_fleet(args: argparse.Namespace) -> int:
     scenario = fleet_scenario(args)
     if args.plots:
         common.make_directory(args.plots)
-    results = [fleet.simulate(run) for run in scenario.runs]
+    results = _each(args, fleet.simulate, scenario.runs)
     return _emit(args, scenario, results, report.table, "hil.consensus.plots")
+
+
+def _each(args: argparse.Namespace, simulate, runs: list) -> list:
+    """``simulate`` of every run, in order, with a progress bar (runs done, ETA, the current run)."""
+    results = []
+    with common.progress(len(runs), "runs", args.quiet) as bar:
+        for run in runs:
+            bar.set_postfix_str(getattr(run, "label", "") or getattr(run, "mode", ""), refresh=False)
+            results.append(simulate(run))
+            bar.update(1)
+    return results
 
 
 def _emit(args: argparse.Namespace, scenario, results: list, table, plots: str) -> int:
