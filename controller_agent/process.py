@@ -21,6 +21,7 @@ import os
 import queue
 import threading
 import time
+from collections.abc import Callable
 
 import zenoh
 
@@ -210,23 +211,27 @@ class ControllerNode:
             entity.undeclare()
 
 
-def main(conf: zenoh.Config, robot_id: str, descriptors: list[RunDescriptor], timeout: float = 10.0) -> list[dict]:
-    """Run every descriptor in turn against robot ``robot_id``; their figures. Raises RunFailed, with
-    the figures of the runs done before it in ``completed``."""
+def main(conf: zenoh.Config, robot_id: str, descriptors: list[RunDescriptor], timeout: float = 10.0,
+         done: Callable[[RunDescriptor], object] | None = None) -> list[dict]:
+    """Run every descriptor in turn against robot ``robot_id``; their figures (``done`` is called
+    with each descriptor as its run ends). Raises RunFailed, with the figures of the runs done
+    before it in ``completed``."""
     try:
         session = open_session(conf, timeout)
     except SessionUnavailable as exc:
         raise RunFailed(str(exc)) from None
     try:
         node = ControllerNode(session, robot_id, timeout)
-        done: list[dict] = []
+        figures: list[dict] = []
         try:
             node.wait_for_robot()
             for i, desc in enumerate(descriptors):
-                done.append(node.run(i, desc))
-            return done
+                figures.append(node.run(i, desc))
+                if done:
+                    done(desc)
+            return figures
         except RunFailed as exc:
-            exc.completed = done
+            exc.completed = figures
             raise
         finally:
             node.close()

@@ -53,6 +53,7 @@ def register(sub) -> None:
     common.run_options(ctrl)
     common.json_option(ctrl)
     common.timeout_option(ctrl, "give up when the robot does not appear or stops answering for S seconds")
+    common.quiet_option(ctrl)
     common.zenoh_client(ctrl, role="controller-{id}", acl=True)  # a peer may reach it: only its robot feeds it
     ctrl.set_defaults(func=cmd_controller, agent=True)
 
@@ -86,8 +87,10 @@ def cmd_controller(args: argparse.Namespace) -> int:
 
     scenario = common.robot_scenario(args, args.scenario)
     try:
-        figures = process.main(zenoh_session.config(args), args.id, [s for s in scenario.runs],
-                               args.timeout)
+        with common.progress(len(scenario.runs), "runs", args.quiet) as bar:
+            figures = process.main(zenoh_session.config(args), args.id, [s for s in scenario.runs],
+                                   args.timeout, lambda desc: (bar.set_postfix_str(desc.label or desc.mode),
+                                                               bar.update(1)))
     except process.RunFailed as exc:
         if exc.completed:  # what was done is kept: the figures of the runs before the failure
             common.print_figures(args, scenario, exc.completed)

@@ -266,6 +266,10 @@ def fail(args: argparse.Namespace, why: object, command: str | None = None) -> i
     return 1
 
 
+def quiet_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar (shown on a terminal's stderr)")
+
+
 def progress(total: int, unit: str, quiet: bool):
     """A progress bar (tqdm) of ``total`` items on stderr, shown only when stderr is a terminal and
     not ``quiet``; a context manager whose ``update(1)`` marks an item done."""

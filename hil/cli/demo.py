@@ -25,6 +25,7 @@ def register(sub) -> None:
     common.timeout_option(demo, "the agents' timeout for each other [s]")
     demo.add_argument("--secure", metavar="DIR", help="run over mutual TLS with access control, the certificates "
                       "of DIR (made with hil secure init --id demo if DIR does not exist)")
+    common.quiet_option(demo)
     demo.add_argument("-v", "--verbose", action="store_true",
                       help="show the agents' routine log lines (run started, zero velocity commanded)")
     demo.set_defaults(func=cmd_demo, agent=True)
@@ -52,6 +53,8 @@ def _forwarded(args) -> list[str]:
                         ("--seed", args.seed), ("--clock", args.clock), ("--timeout", args.timeout)):
         if value is not None:
             out += [flag, str(value)]
+    if args.quiet:
+        out += ["--quiet"]
     if args.zeta:
         out += ["--zeta", ",".join(repr(z) for z in args.zeta)]
     for assignment in args.set:

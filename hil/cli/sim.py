@@ -26,7 +26,7 @@ def register(sub) -> None:
     common.run_options(sim)
     common.json_option(sim)
     sim.add_argument("--plots", metavar="DIR", help="write PNG figures into DIR")
-    sim.add_argument("-q", "--quiet", action="store_true", help="no progress bar (shown on a terminal's stderr)")
+    common.quiet_option(sim)
     sim.set_defaults(func=cmd_sim)
 
 

@@ -72,7 +72,7 @@ def register(sub) -> None:
                      "runs, and the swept values (swept)")
     out.add_argument("--csv", metavar="FILE", help="write one row per run to FILE (and print the table)")
     sw.add_argument("--plots", metavar="DIR", help="write the trade-off figure (usage against second-half error)")
-    sw.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    common.quiet_option(sw)
     sw.set_defaults(func=cmd_sweep)
 
 
