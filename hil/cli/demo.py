@@ -71,13 +71,10 @@ def _certificates(directory: str, robot_id: str) -> list[str]:
 
 
 def run(args, scenario, robot_id: str = "demo") -> tuple[int, list[dict] | None]:
-    """Start both agents, run ``scenario``; (exit code, its figures or None if the controller failed)."""
-    endpoint = f"{'tls' if args.secure else 'tcp'}/127.0.0.1:{free_port()}"
-    secure = _certificates(args.secure, robot_id) if args.secure else []
-    hil = [sys.executable, "-m", "hil.cli"]
     """Start both agents, run ``scenario``; (exit code, the figures of the runs done: all of them, or,
     if the controller failed, those before the failure, None if none)."""
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    endpoint = f"{'tls' if args.secure else 'tcp'}/127.0.0.1:{free_port()}"
+    secure = _certificates(args.secure, robot_id) if args.secure else []
     level = "info" if getattr(args, "verbose", False) else "warning"  # the table and nothing else, unless amiss
     hil = [sys.executable, "-m", "hil.cli", "--log-level", level]
     robot = subprocess.Popen([*hil, "robot", "--id", robot_id, "--listen", endpoint,
