@@ -2,10 +2,10 @@
 
 Run: python bench/sweep_speed.py [--scenario ch5-lemniscate] [--seeds 0:3] [--jobs 2]
 
-The sweep is ``hil sweep SCENARIO --zeta 0.2:0.9:8 --seeds A:B`` (the full scenario length), run by
-hil.mobile.sweep.run with one worker process and with ``--jobs`` of them, in this run; the figure
-to quote is the ratio of the wall times (the parallel one's includes starting its workers). Both
-give the same figures (checked).
+The sweep is ``hil sweep SCENARIO --zeta 0.2:0.9:8 --seeds A:B`` (the full scenario length): the runs
+planned by hil.cli.sweep.plan, run by hil.mobile.sweep.run with one worker process and with ``--jobs``
+of them, in this run; the figure to quote is the ratio of the wall times (the parallel one's
+includes starting its workers). Both give the same figures (checked).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import argparse
 import json
 import time
 
-from hil.cli.sweep import seed_range, zeta_grid
+from hil.cli.sweep import plan, seed_range, zeta_grid
 from hil.mobile import sweep
 
 
@@ -24,7 +24,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=seed_range, default=seed_range("0:3"))
     ap.add_argument("--jobs", type=int, default=2)
     args = ap.parse_args()
-    tasks = sweep.plan(args.scenario, [], zeta_grid("0.2:0.9:8"), None, sweep.points(args.seeds, []))
+    tasks = plan(args.scenario, [], zeta_grid("0.2:0.9:8"), None, sweep.points(args.seeds, []))
     walls, rows = {}, {}
     for jobs in (1, args.jobs):
         t0 = time.perf_counter()

@@ -7,11 +7,16 @@ import csv
 import os
 import sys
 import tomllib
-from typing import Any
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
+from hil import scenarios
 from hil.cli import common
 from hil.errors import ConfigError
 from hil.tables import cell, grid
+
+if TYPE_CHECKING:
+    from hil.mobile import sweep
 
 
 def zeta_grid(text: str) -> list[float]:
@@ -55,6 +60,21 @@ def swept_assignment(text: str) -> tuple[str, list[Any]]:
     return key.strip(), values
 
 
+def plan(scenario: str, overrides: Sequence[tuple[str, Any]], zetas: list[float] | None, mode: str | None,
+         grid: Sequence[sweep.Point]) -> list[sweep.Task]:
+    """Every run of the sweep, point by point (ConfigError names a bad value, as ``hil sim`` does)."""
+    from hil.mobile.sweep import Task
+
+    tasks = []
+    for point in grid:
+        sc = scenarios.load(scenario, [*overrides, *point.overrides()], mode=mode, zetas=zetas,
+                            kinds=[scenarios.ROBOT])
+        for desc, thesis in zip(sc.runs, sc.thesis):
+            swept = point.swept() | ({"zeta": desc.zeta} if zetas is not None and desc.mode != "tt" else {})
+            tasks.append(Task(desc, swept, thesis))
+    return tasks
+
+
 def register(sub) -> None:
     sw = sub.add_parser("sweep", help="run a scenario over a grid of zeta, seeds and run keys, in parallel, "
                                       "with the mean and spread over seeds and a trade-off plot")
@@ -85,7 +105,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise ConfigError(f"--set {twice[0]} is swept twice: give its values once")
     if args.plots:
         common.make_directory(args.plots)
-    tasks = sweep.plan(args.scenario, [], args.zeta, args.mode, sweep.points(args.seeds, args.set))
+    tasks = plan(args.scenario, [], args.zeta, args.mode, sweep.points(args.seeds, args.set))
     with common.progress(len(tasks), "runs", args.quiet) as bar:
 
         def done(task: sweep.Task) -> None:
@@ -114,8 +134,6 @@ def _label(task) -> str:
 
 def _thesis_points(args: argparse.Namespace) -> list[dict]:
     """The scenario's own runs' thesis figures (usage and second-half error) where it has them."""
-    from hil import scenarios
-
     sc = scenarios.load(args.scenario, mode=args.mode, kinds=[scenarios.ROBOT])
     return [{"mode": d.mode, "zeta": d.zeta, **t} for d, t in zip(sc.runs, sc.thesis)
             if "max_err_second_half" in t and ("usage_sensor_pct" in t or "usage_actuator_pct" in t)]

@@ -1,11 +1,11 @@
 """Sweeps of a chapter 4-5 scenario: the cartesian product of trigger parameters, seeds and run keys,
 run in-process in parallel worker processes, with the mean and spread of each figure over the seeds.
 
-A sweep is a list of ``Point`` (a seed, if swept, and one value per swept run key); each point loads the
-scenario with those values and the swept trigger parameters (``scenarios.load(..., zetas=...)``: every
-event-triggered run once per value of zeta, the time-triggered run once), so that each run is exactly the
-run ``hil sim SCENARIO --zeta Z --seed S --set KEY=V`` makes. The runs are independent: their figures do
-not depend on the number of worker processes or on their order.
+A sweep is a list of ``Point`` (a seed, if swept, and one value per swept run key); ``hil sweep`` loads
+the scenario at each point with those values and the swept trigger parameters (``hil.cli.sweep.plan``:
+every event-triggered run once per value of zeta, the time-triggered run once) into ``Task``, so that
+each run is exactly the run ``hil sim SCENARIO --zeta Z --seed S --set KEY=V`` makes. The runs are
+independent: their figures do not depend on the number of worker processes or on their order.
 """
 
 from __future__ import annotations
@@ -18,7 +18,6 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
-from hil import scenarios
 from hil.mobile import sim
 from hil.protocol.descriptor import RunDescriptor
 
@@ -56,19 +55,6 @@ def points(seeds: Sequence[int] | None, sets: Sequence[tuple[str, Sequence[Any]]
     return [Point(seed, tuple(zip(keys, values)))
             for seed in (seeds if seeds is not None else [None])
             for values in itertools.product(*(v for _, v in sets))]
-
-
-def plan(scenario: str, overrides: Sequence[tuple[str, Any]], zetas: list[float] | None, mode: str | None,
-         grid: Sequence[Point]) -> list[Task]:
-    """Every run of the sweep, point by point (ConfigError names a bad value, as ``hil sim`` does)."""
-    tasks = []
-    for point in grid:
-        sc = scenarios.load(scenario, [*overrides, *point.overrides()], mode=mode, zetas=zetas,
-                            kinds=[scenarios.ROBOT])
-        for desc, thesis in zip(sc.runs, sc.thesis):
-            swept = point.swept() | ({"zeta": desc.zeta} if zetas is not None and desc.mode != "tt" else {})
-            tasks.append(Task(desc, swept, thesis))
-    return tasks
 
 
 def figures(desc: RunDescriptor) -> dict[str, Any]:
