@@ -27,6 +27,7 @@ def register(sub) -> None:
                       "users of FILE (hil secure passwords)")
     _options(frun)
     common.json_option(frun)
+    common.quiet_option(frun)
     fhost = fsub.add_parser("host", help="run some agents of a fleet scenario (every run) over Zenoh")
     fhost.add_argument("scenario", help="a shipped fleet scenario's name or a TOML file")
     fhost.add_argument("--agents", type=common.agents, required=True, metavar="IDS",
@@ -89,7 +90,9 @@ def cmd_fleet(args: argparse.Namespace) -> int:
         host_args += secured_launcher(args, conf, process.split(process.agent_ids(fleet.runs[0]), args.processes))
         endpoint = endpoint.replace("tcp/", "tls/") if args.secure else endpoint
     try:
-        figures = process.launch(conf, endpoint, args.fleet, fleet.runs, host_args, args.processes, args.timeout)
+        with common.progress(len(fleet.runs), "runs", args.quiet) as bar:
+            figures = process.launch(conf, endpoint, args.fleet, fleet.runs, host_args, args.processes, args.timeout,
+                                     lambda n: bar.update(n - bar.n))
     except (process.FleetFailed, zenoh_session.SessionUnavailable) as exc:
         return common.fail(args, exc, "fleet run")
     common.print_figures(args, fleet, figures, report.table)

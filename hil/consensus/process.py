@@ -242,9 +242,10 @@ def split(ids: list[str], processes: int | None) -> list[list[str]]:
 
 
 def launch(conf: zenoh.Config, endpoint: str, fleet: str, runs: list[FleetRun], host_args: list[str],
-           processes: int | None, timeout: float) -> list[dict]:
+           processes: int | None, timeout: float, done: Callable[[int], object] | None = None) -> list[dict]:
     """``hil fleet run``: a router session on ``endpoint``, one ``hil fleet host`` process per group
-    of agents (connected to it as clients), every run's figures assembled from the summaries."""
+    of agents (connected to it as clients), every run's figures assembled from the summaries.
+    ``done`` is called with the number of runs whose summaries are all in, as it grows."""
     conf.insert_json5("mode", '"router"')
     conf.insert_json5("listen/endpoints", f'["{endpoint}"]')
     conf.insert_json5("connect/endpoints", "[]")
@@ -267,12 +268,20 @@ def launch(conf: zenoh.Config, endpoint: str, fleet: str, runs: list[FleetRun], 
             cmd = [sys.executable, "-m", "hil.cli", "fleet", "host", *host_args, "--fleet", fleet, "--agents",
                    ",".join(group), "--timeout", str(timeout), "--zenoh-mode", "client", "--connect", endpoint]
             procs.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
-        wanted = {(n, follower_id(i)) for n, run in enumerate(runs) for i in range(run.graph.size)}
+        per_run = [{(n, follower_id(i)) for i in range(run.graph.size)} for n, run in enumerate(runs)]
+        wanted = set().union(*per_run)
+        complete = 0
         with cond:
             while not wanted <= set(got):
                 if any(p.poll() not in (None, 0) for p in procs) or all(p.poll() is not None for p in procs):
                     break
                 cond.wait(timeout=0.2)
+                now = sum(1 for w in per_run if w <= set(got))
+                if done and now > complete:
+                    complete = now
+                    done(complete)
+        if done and wanted <= set(got) and complete < len(runs):
+            done(len(runs))
         errors = [p.communicate()[1].strip() for p in procs if p.wait() != 0]
         if errors or not wanted <= set(got):
             raise FleetFailed("; ".join(e for e in errors if e) or "a host ended without its summaries")
