@@ -290,3 +290,13 @@ def test_auth_satisfies_the_off_loopback_guard_and_logs_in_as_the_role(tmp_path)
     args = build_parser().parse_args(["fleet", "host", "ch6-consensus", "--agents", "f2,f3", "--auth", pw])
     with pytest.raises(ConfigError, match="'robot-fleet-f2': no line"):  # a fleet host logs in as its first agent
         zenoh_session.config(args)
+
+
+def test_a_reader_that_goes_away_ends_the_output_quietly():
+    sweep = ["sweep", "ch5-lemniscate", "--mode", "ca", "--zeta", "0.1:0.9:60", "--set", "T=1", "--jobs", "1"]
+    p = subprocess.Popen([sys.executable, "-m", "hil.cli", *sweep, "--json"],  # far more than a pipe holds
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "{"
+    p.stdout.close()  # as `| head -1` does
+    err = p.stderr.read()
+    assert p.wait(timeout=60) == 141 and "Traceback" not in err, err
