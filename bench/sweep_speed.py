@@ -24,7 +24,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=seed_range, default=seed_range("0:3"))
     ap.add_argument("--jobs", type=int, default=2)
     args = ap.parse_args()
-    tasks = plan(args.scenario, [], zeta_grid("0.2:0.9:8"), None, sweep.points(args.seeds, []))
+    tasks = plan(args.scenario, zeta_grid("0.2:0.9:8"), None, sweep.points(args.seeds, []))
     walls, rows = {}, {}
     for jobs in (1, args.jobs):
         t0 = time.perf_counter()

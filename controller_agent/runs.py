@@ -36,7 +36,9 @@ class RunFailed(Exception):
     """The robot did not appear, refused the run, or vanished; the message says which. ``completed``
     holds the figures of the runs that ended before it (``controller_agent.process.main``)."""
 
-    completed: list[dict] = []
+    def __init__(self, *args: object) -> None:
+        super().__init__(*args)
+        self.completed: list[dict] = []
 
 
 @dataclass

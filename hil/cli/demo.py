@@ -77,6 +77,8 @@ def run(args, scenario, robot_id: str = "demo") -> tuple[int, list[dict] | None]
     secure = _certificates(args.secure, robot_id) if args.secure else []
     level = "info" if getattr(args, "verbose", False) else "warning"  # the table and nothing else, unless amiss
     hil = [sys.executable, "-m", "hil.cli", "--log-level", level]
+    if getattr(args, "log_file", None):
+        hil += ["--log-file", args.log_file]
     robot = subprocess.Popen([*hil, "robot", "--id", robot_id, "--listen", endpoint,
                               "--runs", str(len(scenario.runs)), *secure], stdin=subprocess.DEVNULL)
     ctrl = None
@@ -92,6 +94,9 @@ def run(args, scenario, robot_id: str = "demo") -> tuple[int, list[dict] | None]
             robot.wait(timeout=10)
     if ctrl.returncode != 0:
         print(f"hil demo: the controller agent failed (exit {ctrl.returncode})", file=sys.stderr)
-        completed = json.loads(ctrl.stdout)["runs"] if ctrl.stdout.strip() else None  # the runs done before
+        try:  # the runs done before the failure, if it printed them
+            completed = json.loads(ctrl.stdout)["runs"] if ctrl.stdout.strip() else None
+        except (json.JSONDecodeError, KeyError, TypeError):
+            completed = None
         return ctrl.returncode, completed
     return 0, json.loads(ctrl.stdout)["runs"]

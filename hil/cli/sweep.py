@@ -48,7 +48,7 @@ def seed_range(text: str) -> list[int]:
 
 
 def swept_assignment(text: str) -> tuple[str, list[Any]]:
-    """``KEY=V1,V2,...``: the values as TOML reads a list of them (``T=10,20``, ``netem='"loss 1%","loss 5%"'``,
+    """``KEY=V1,V2,...``: the values as TOML reads a list of them (``T=10,20``, ``netem_ca='"loss 1%","loss 5%"'``,
     ``gains.c2=[4,4],[8,8]``); a bare word stands for itself (``mode=ca,sc``)."""
     key, sep, raw = text.partition("=")
     if not sep or not key.strip() or not raw:
@@ -60,18 +60,19 @@ def swept_assignment(text: str) -> tuple[str, list[Any]]:
     return key.strip(), values
 
 
-def plan(scenario: str, overrides: Sequence[tuple[str, Any]], zetas: list[float] | None, mode: str | None,
-         grid: Sequence[sweep.Point]) -> list[sweep.Task]:
-    """Every run of the sweep, point by point (ConfigError names a bad value, as ``hil sim`` does)."""
+def plan(scenario: str, zetas: list[float] | None, mode: str | None, grid: Sequence[sweep.Point]) -> list[sweep.Task]:
+    """Every run of the sweep, point by point (ConfigError names a bad value, as ``hil sim`` does);
+    an event-triggered run's zeta is always one of its swept values, given or the scenario's."""
     from hil.mobile.sweep import Task
 
     tasks = []
     for point in grid:
-        sc = scenarios.load(scenario, [*overrides, *point.overrides()], mode=mode, zetas=zetas,
-                            kinds=[scenarios.ROBOT])
+        sc = scenarios.load(scenario, point.overrides(), mode=mode, zetas=zetas, kinds=[scenarios.ROBOT])
         for desc, thesis in zip(sc.runs, sc.thesis):
-            swept = point.swept() | ({"zeta": desc.zeta} if zetas is not None and desc.mode != "tt" else {})
+            swept = point.swept() | ({"zeta": desc.zeta} if desc.mode != "tt" else {})
             tasks.append(Task(desc, swept, thesis))
+    if mode and mode != "tt" and not any(t.descriptor.mode == mode for t in tasks):
+        raise ConfigError(f"scenario {scenario!r} has no run of mode {mode!r}")
     return tasks
 
 
@@ -100,12 +101,17 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from hil.mobile import sweep
 
     keys = [k for k, _ in args.set]
-    twice = sorted({k for k in keys if keys.count(k) > 1} | ({"seed"} & set(keys) if args.seeds else set()))
+    twice = sorted({k for k in keys if keys.count(k) > 1})
     if twice:
-        raise ConfigError(f"--set {twice[0]} is swept twice: give its values once")
+        raise ConfigError(f"--set {twice[0]} is given twice: give its values once")
+    for key, option, given in (("seed", "--seeds", args.seeds), ("zeta", "--zeta", True)):
+        if key in keys and given:
+            raise ConfigError(f"--set {key}: sweep it with {option}")
     if args.plots:
         common.make_directory(args.plots)
-    tasks = plan(args.scenario, [], args.zeta, args.mode, sweep.points(args.seeds, args.set))
+    if args.csv:
+        write_csv(args.csv, [])  # a bad path fails now, not after the runs
+    tasks = plan(args.scenario, args.zeta, args.mode, sweep.points(args.seeds, args.set))
     with common.progress(len(tasks), "runs", args.quiet) as bar:
 
         def done(task: sweep.Task) -> None:
@@ -122,7 +128,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.plots:
         from hil.mobile import plots
 
-        path = plots.tradeoff(rows, sweep.summary(rows), _thesis_points(args), args.plots, tasks[0].descriptor.scenario)
+        path = plots.tradeoff(sweep.summary(rows), _thesis_points(tasks), args.plots, tasks[0].descriptor.scenario)
         print(f"wrote {path}", file=sys.stderr)
     return 0
 
@@ -132,11 +138,12 @@ def _label(task) -> str:
     return " ".join([d.label or d.mode, *(f"{k}={v}" for k, v in task.swept.items())])
 
 
-def _thesis_points(args: argparse.Namespace) -> list[dict]:
-    """The scenario's own runs' thesis figures (usage and second-half error) where it has them."""
-    sc = scenarios.load(args.scenario, mode=args.mode, kinds=[scenarios.ROBOT])
-    return [{"mode": d.mode, "zeta": d.zeta, **t} for d, t in zip(sc.runs, sc.thesis)
-            if "max_err_second_half" in t and ("usage_sensor_pct" in t or "usage_actuator_pct" in t)]
+def _thesis_points(tasks) -> list[dict]:
+    """The thesis's figures (usage and second-half error) of the runs that have them: the loader keeps
+    them only for a run the sweep did not change (its zeta, T, ... as printed)."""
+    return [{"mode": t.descriptor.mode, "label": t.descriptor.label, "zeta": t.descriptor.zeta, **t.thesis}
+            for t in tasks if "max_err_second_half" in t.thesis
+            and ("usage_sensor_pct" in t.thesis or "usage_actuator_pct" in t.thesis)]
 
 
 def _swept_cells(row: dict) -> list[str]:
@@ -159,13 +166,14 @@ def table(rows: list[dict], summary: list[dict] | None) -> str:
 
 
 def write_csv(path: str, rows: list[dict]) -> None:
-    """One line per run: the swept values, then every scalar figure."""
+    """One line per run: the swept values, then every scalar figure (no rows: an empty file)."""
     swept = list(dict.fromkeys(k for r in rows for k in r["swept"]))
-    scalars = [k for k, v in rows[0].items() if isinstance(v, (int, float, str, bool)) or v is None]
+    scalars = [k for k, v in rows[0].items() if isinstance(v, (int, float, str, bool)) or v is None] if rows else []
     try:
         with open(path, "w", newline="") as f:
             w = csv.writer(f)
-            w.writerow([f"swept.{k}" for k in swept] + scalars)
+            if rows:
+                w.writerow([f"swept.{k}" for k in swept] + scalars)
             for r in rows:
                 w.writerow([r["swept"].get(k, "") for k in swept] + [r.get(k) for k in scalars])
     except OSError as exc:

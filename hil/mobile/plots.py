@@ -110,35 +110,39 @@ def _iet(results, path):
     return path
 
 
-def tradeoff(rows: list[dict], summary: list[dict], thesis: list[dict], directory: str | Path, stem: str) -> Path:
-    """The usage-against-error trade-off of a sweep (``hil sweep --plots``): per mode, the triggered
-    channel's usage [%] against the second-half maximum tracking error [m], one point per swept value
-    (the mean over seeds, with its standard deviation as error bars), labelled by zeta; the
-    time-triggered run as the reference point; the thesis's points where the scenario has them."""
-    from hil.mobile.sweep import usage
-
+def tradeoff(summary: list[dict], thesis: list[dict], directory: str | Path, stem: str) -> Path:
+    """The usage-against-error trade-off of a sweep (``hil sweep --plots``): for each run of the
+    scenario (mode, label and the swept values other than zeta and the seed), the triggered channel's
+    usage [%] against the second-half maximum tracking error [m], one point per zeta (the mean over
+    seeds, error bars one standard deviation), labelled by zeta; each time-triggered run as a star;
+    the thesis's points (hollow squares) for the runs it printed."""
     fig, ax = plt.subplots(figsize=(7, 5))
-    for i, mode in enumerate(m for m in dict.fromkeys(g["mode"] for g in summary) if m != "tt"):
-        groups = sorted((g for g in summary if g["mode"] == mode), key=lambda g: g["swept"].get("zeta", 0.0))
+    series: dict[tuple, list[dict]] = {}
+    for g in summary:
+        rest = {k: v for k, v in g["swept"].items() if k != "zeta"}
+        series.setdefault((g["mode"], g["label"], repr(sorted(rest.items()))), []).append(g)
+    for i, ((mode, label, _), groups) in enumerate(series.items()):
         key = "usage_sensor_pct" if mode == "sc" else "usage_actuator_pct"
+        others = " ".join(f"{k}={v}" for k, v in groups[0]["swept"].items() if k != "zeta")
+        name = f"{label or mode}" + (f" ({others})" if others else "")
         x = [g[key]["mean"] for g in groups]
         y = [g["max_err_second_half"]["mean"] for g in groups]
-        ax.errorbar(x, y, xerr=[g[key]["std"] for g in groups], yerr=[g["max_err_second_half"]["std"] for g in groups],
-                    fmt="o-", ms=4, lw=1, color=_colour(i), label=f"{mode} ({groups[0]['label'] or mode})")
+        if mode == "tt":
+            ax.plot(x, y, "*", ms=11, color=_colour(i), label=name)
+            continue
+        order = sorted(range(len(groups)), key=lambda j: groups[j]["swept"]["zeta"])
+        ax.errorbar([x[j] for j in order], [y[j] for j in order], xerr=[groups[j][key]["std"] for j in order],
+                    yerr=[groups[j]["max_err_second_half"]["std"] for j in order], fmt="o-", ms=4, lw=1,
+                    color=_colour(i), label=name)
         for g, xi, yi in zip(groups, x, y):
-            if "zeta" in g["swept"]:
-                ax.annotate(f"{g['swept']['zeta']:g}", (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=7)
-        points = [t for t in thesis if t["mode"] == mode and key in t]
+            ax.annotate(f"{g['swept']['zeta']:g}", (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=7)
+        points = [t for t in thesis if t["mode"] == mode and t["label"] == label and key in t]
         if points:
             ax.plot([t[key] for t in points], [t["max_err_second_half"] for t in points], "s", mfc="none",
-                    color=_colour(i), label=f"{mode}, thesis")
-    for r in rows:
-        if r["mode"] == "tt":
-            ax.plot([usage(r)], [r["max_err_second_half"]], "k*", ms=10, label="time-triggered")
-            break
+                    color=_colour(i), label=f"{name}, thesis")
     ax.set(xlabel="usage of the triggered channel [%]", ylabel="max tracking error, second half [m]",
            title=f"{stem}: usage against error (labels: zeta)")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))  # beside the points, not over them
     path = Path(directory) / f"{stem}-tradeoff.png"
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)

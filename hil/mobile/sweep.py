@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import itertools
 import math
+import signal
 import statistics
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from typing import Any
 
@@ -63,23 +64,29 @@ def figures(desc: RunDescriptor) -> dict[str, Any]:
 
 
 def run(tasks: Sequence[Task], jobs: int, done: Callable[[Task], None] | None = None) -> list[dict[str, Any]]:
-    """The figures of every task, in the tasks' order, each with ``swept`` and ``thesis`` added; ``jobs``
-    worker processes (1: in this process). ``done`` is called as each run ends (for a progress bar)."""
-    descriptors = [t.descriptor for t in tasks]
+    """The figures of every task, in the tasks' order, each with ``swept``, ``events`` and ``thesis``
+    added; ``jobs`` worker processes (1: in this process). ``done`` is called with each task as its
+    run ends (for a progress bar). Ctrl-C stops the sweep: the workers ignore it, the runs not
+    started are cancelled."""
+    results: dict[int, dict[str, Any]] = {}
     if jobs <= 1:
-        results = []
-        for t in tasks:
-            results.append(figures(t.descriptor))
+        for i, t in enumerate(tasks):
+            results[i] = figures(t.descriptor)
             if done:
                 done(t)
     else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            results = []
-            for t, fig in zip(tasks, pool.map(figures, descriptors)):
-                results.append(fig)
+        pool = ProcessPoolExecutor(max_workers=jobs, initializer=signal.signal,
+                                   initargs=(signal.SIGINT, signal.SIG_IGN))
+        try:
+            futures = {pool.submit(figures, t.descriptor): i for i, t in enumerate(tasks)}
+            for future in as_completed(futures):
+                results[futures[future]] = future.result()
                 if done:
-                    done(t)
-    return [{**fig, "events": events(fig), "swept": t.swept, "thesis": t.thesis} for t, fig in zip(tasks, results)]
+                    done(tasks[futures[future]])
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+    return [{**results[i], "events": events(results[i]), "swept": t.swept, "thesis": t.thesis}
+            for i, t in enumerate(tasks)]
 
 
 def events(fig: dict[str, Any]) -> int:

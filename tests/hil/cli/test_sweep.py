@@ -23,7 +23,7 @@ def test_the_grids_options():
     assert zeta_grid("0.4,0.6") == [0.4, 0.6] and zeta_grid("0.5:0.5:1") == [0.5]
     assert seed_range("3:5") == [3, 4, 5] and seed_range("7,9") == [7, 9]
     assert swept_assignment("T=10,20") == ("T", [10, 20])
-    assert swept_assignment('netem="loss 1%","loss 5%"') == ("netem", ["loss 1%", "loss 5%"])
+    assert swept_assignment('netem_ca="loss 1%","loss 5%"') == ("netem_ca", ["loss 1%", "loss 5%"])
     assert swept_assignment("gains.c2=[4,4],[8,8]") == ("gains.c2", [[4, 4], [8, 8]])
     assert swept_assignment("mode=ca,sc") == ("mode", ["ca", "sc"])
     for parse, text, match in ((zeta_grid, "0.2:0.9", "A:B:N"), (zeta_grid, "0.2:1.2:3", "must be in"),
@@ -79,7 +79,18 @@ def test_over_seeds_the_summary_gives_the_mean_and_spread_and_the_outputs_are_wr
 
 def test_bad_sweeps_exit_2_naming_the_value(capsys):
     for args, named in ((["ch6-consensus"], "ch6-consensus"), (["ch5-lemniscate", "--set", "T=5,-1"], "T"),
-                        (["ch5-lemniscate", "--seeds", "0:1", "--set", "seed=3"], "seed"),
-                        (["ch5-lemniscate", "--set", "T=5", "--set", "T=6"], "T")):
+                        (["ch5-lemniscate", "--seeds", "0:1", "--set", "seed=3"], "--seeds"),
+                        (["ch5-lemniscate", "--set", "zeta=0.3,0.5"], "--zeta"),
+                        (["ch5-lemniscate", "--mode", "sc"], "no run of mode 'sc'"),
+                        (["ch5-lemniscate", "--set", "T=5", "--set", "T=6"], "T"),
+                        (["ch5-lemniscate", "--csv", "/nonexistent/dir/x.csv"], "/nonexistent/dir/x.csv")):
         assert main(["sweep", *args, "-q"]) == 2
         assert named in capsys.readouterr().err
+
+
+def test_without_zeta_each_run_keeps_its_own_and_runs_that_differ_by_it_are_not_averaged(capsys):
+    runs = _json(capsys, "sweep", "ch5-lemniscate", "--seeds", "1:2", "--set", "T=1", "--json", "--jobs", "1")
+    assert [r["swept"].get("zeta") for r in runs] == [None, 0.4, 0.6, 0.8] * 2  # the scenario's own
+    groups = sweep.summary(runs)
+    assert [(g["mode"], g["swept"].get("zeta"), g["seeds"]) for g in groups] == [
+        ("tt", None, 2), ("ca", 0.4, 2), ("ca", 0.6, 2), ("ca", 0.8, 2)]
