@@ -41,6 +41,7 @@ SWITCH_BAUD = 38400  # the PatrolBot's SwitchToBaudRate
 FALLBACK_LIMITS = (2200, 500)  # [mm/s], [deg/s]: patrolbot-sh.p's MaxVelocity, MaxRVelocity (no CONFIG)
 READ_POLL = 0.05  # [s] longest wait for the link in one pass of the background thread
 SYNC_WAIT = 1.0  # [s] for each SYNC's answer
+SYNC_SETTLE = 0.1  # [s] for late answers to land before they are dropped, when the handshake is out of step
 SYNC_TRIES = 6  # unanswered SYNCs before giving up (ARIA: more than 5)
 REFRESH = 0.4  # [s] longest silence towards the robot (ARIA: 0.5 s), or a quarter of its watchdog
 AGENT_SILENCE = 1.0  # [s] without a read() after which a non-zero command is no longer refreshed
@@ -249,7 +250,9 @@ class ArcosAdapter(RobotAdapter):
                     time.sleep(self.sip_cycle)
                 self._flush()
                 expected = 0
-            else:
+            else:  # out of step (a late echo of an earlier SYNC): let what is in flight land, drop it, start
+                time.sleep(SYNC_SETTLE)  # over; else every later answer would again be one behind
+                self._flush()
                 expected = 0
             time.sleep(0.08)
         raise ArcosError(f"no handshake with {self.url} after 50 tries")

@@ -276,3 +276,53 @@ def test_a_run_with_arcos_sensing_gives_the_robot_its_accelerations(adapter):
     assert wait_for(lambda: twin.accels == [[500, 600], [round(math.degrees(1.0)), round(math.degrees(2.0))]], 5)
     a.for_run(RunDescriptor.from_dict({"clock": "realtime"}))  # an ideal run: the robot's own, from CONFIG
     assert wait_for(lambda: twin.accels == [[300, 300], [100, 100]], 5)
+
+
+@contextlib.contextmanager
+def late_first_answer(port: int, delay: float):
+    """A TCP proxy to ``port`` that holds the robot's first answer back ``delay`` seconds (a loaded
+    machine's late echo), then forwards everything at once; yields its own port."""
+    listener = socket.create_server(("127.0.0.1", 0))
+    stop = threading.Event()
+
+    def pipe(src, dst, hold):
+        first = True
+        while not stop.is_set():
+            try:
+                data = src.recv(4096)
+            except OSError:
+                return
+            if not data:
+                return
+            if first and hold:
+                time.sleep(delay)
+                first = False
+            dst.sendall(data)
+
+    def serve():
+        client, _ = listener.accept()
+        robot = socket.create_connection(("127.0.0.1", port))
+        for src, dst, hold in ((client, robot, False), (robot, client, True)):
+            threading.Thread(target=pipe, args=(src, dst, hold), daemon=True).start()
+
+    threading.Thread(target=serve, daemon=True).start()
+    try:
+        yield listener.getsockname()[1]
+    finally:
+        stop.set()
+        listener.close()
+
+
+def test_a_late_first_echo_does_not_leave_the_handshake_one_answer_behind():
+    """The first SYNC0's echo comes after SYNC_WAIT, so a second SYNC0 has gone out: two echoes then
+    come for one expected. Taking them as answers to later SYNCs would keep the handshake one behind
+    for its 50 tries (seen once on a loaded machine over a pty); it starts over on a clean line."""
+    twin = ArcosTwin(TwinAdapter(VelocityRobot(), (0.0, 0.0, 0.0)), sip_cycle=0.05)
+    with serving(twin) as port, late_first_answer(port, 1.3) as proxy:
+        a = ArcosAdapter.connect(url(proxy))
+        try:
+            assert a.identity[0] == "MobileSim"
+            a.command((0.2, 0.0))
+            assert wait_for(lambda: twin.twin.target == (0.2, 0.0), 2.0)
+        finally:
+            a.close()
