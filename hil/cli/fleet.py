@@ -85,10 +85,9 @@ def cmd_fleet(args: argparse.Namespace) -> int:
             host_args += [f"--{option}", str(getattr(args, option))]
     if args.zeta:
         host_args += ["--zeta", ",".join(repr(z) for z in args.zeta)]
-    conf, endpoint = zenoh.Config(), f"tcp/127.0.0.1:{args.port}"
+    conf, endpoint = zenoh.Config(), f"{'tls' if args.secure else 'tcp'}/127.0.0.1:{args.port}"
     if args.secure or args.auth:
         host_args += secured_launcher(args, conf, process.split(process.agent_ids(fleet.runs[0]), args.processes))
-        endpoint = endpoint.replace("tcp/", "tls/") if args.secure else endpoint
     try:
         with common.progress(len(fleet.runs), "runs", args.quiet) as bar:
             figures = process.launch(conf, endpoint, args.fleet, fleet.runs, host_args, args.processes, args.timeout,

@@ -245,7 +245,7 @@ def launch(conf: zenoh.Config, endpoint: str, fleet: str, runs: list[FleetRun], 
            processes: int | None, timeout: float, done: Callable[[int], object] | None = None) -> list[dict]:
     """``hil fleet run``: a router session on ``endpoint``, one ``hil fleet host`` process per group
     of agents (connected to it as clients), every run's figures assembled from the summaries.
-    ``done`` is called with the number of runs whose summaries are all in, as it grows."""
+    ``done`` is called with the number of runs whose summaries are all in, at every wake-up."""
     conf.insert_json5("mode", '"router"')
     conf.insert_json5("listen/endpoints", f'["{endpoint}"]')
     conf.insert_json5("connect/endpoints", "[]")
@@ -270,18 +270,14 @@ def launch(conf: zenoh.Config, endpoint: str, fleet: str, runs: list[FleetRun], 
             procs.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
         per_run = [{(n, follower_id(i)) for i in range(run.graph.size)} for n, run in enumerate(runs)]
         wanted = set().union(*per_run)
-        complete = 0
         with cond:
-            while not wanted <= set(got):
-                if any(p.poll() not in (None, 0) for p in procs) or all(p.poll() is not None for p in procs):
+            while True:
+                if done:
+                    done(sum(1 for w in per_run if w <= got.keys()))
+                if wanted <= got.keys() or any(p.poll() not in (None, 0) for p in procs) or all(
+                        p.poll() is not None for p in procs):
                     break
                 cond.wait(timeout=0.2)
-                now = sum(1 for w in per_run if w <= set(got))
-                if done and now > complete:
-                    complete = now
-                    done(complete)
-        if done and wanted <= set(got) and complete < len(runs):
-            done(len(runs))
         errors = [p.communicate()[1].strip() for p in procs if p.wait() != 0]
         if errors or not wanted <= set(got):
             raise FleetFailed("; ".join(e for e in errors if e) or "a host ended without its summaries")

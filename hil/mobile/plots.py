@@ -116,13 +116,15 @@ def tradeoff(summary: list[dict], thesis: list[dict], directory: str | Path, ste
     usage [%] against the second-half maximum tracking error [m], one point per zeta (the mean over
     seeds, error bars one standard deviation), labelled by zeta; each time-triggered run as a star;
     the thesis's points (hollow squares) for the runs it printed."""
+    from hil.mobile.sweep import usage_key
+
     fig, ax = plt.subplots(figsize=(7, 5))
     series: dict[tuple, list[dict]] = {}
     for g in summary:
         rest = {k: v for k, v in g["swept"].items() if k != "zeta"}
         series.setdefault((g["mode"], g["label"], repr(sorted(rest.items()))), []).append(g)
     for i, ((mode, label, _), groups) in enumerate(series.items()):
-        key = "usage_sensor_pct" if mode == "sc" else "usage_actuator_pct"
+        key = usage_key(mode)
         others = " ".join(f"{k}={v}" for k, v in groups[0]["swept"].items() if k != "zeta")
         name = f"{label or mode}" + (f" ({others})" if others else "")
         x = [g[key]["mean"] for g in groups]

@@ -95,9 +95,9 @@ def events(fig: dict[str, Any]) -> int:
     return fig["tx_sensor"] if fig["mode"] == "sc" else fig["tx_actuator"]
 
 
-def usage(fig: dict[str, Any]) -> float:
-    """The triggered channel's usage [%] (the actuator's for tt)."""
-    return fig["usage_sensor_pct"] if fig["mode"] == "sc" else fig["usage_actuator_pct"]
+def usage_key(mode: str) -> str:
+    """The figure of the triggered channel's usage [%] (the actuator's for tt)."""
+    return "usage_sensor_pct" if mode == "sc" else "usage_actuator_pct"
 
 
 def summary(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -132,9 +132,14 @@ def role_names(ids: Iterable[str]) -> list[str]:
 def robot_ids(directory: str | os.PathLike, fleet_hosts: Iterable[Sequence[str]] = ()) -> list[str]:
     """The robot ids that the folder has a ``robot-<id>`` certificate for (its key need not be
     there: a router knows the robots by their certificates), fleet agents of ``fleet_hosts`` left out."""
+    return _robots(sorted(p.stem for p in _folder(directory).glob("robot-*.pem")), fleet_hosts)
+
+
+def _robots(roles: Iterable[str], fleet_hosts: Iterable[Sequence[str]]) -> list[str]:
+    """The ids of the roles ``robot-<id>``, in order, the agents of ``fleet_hosts`` left out."""
     agents = {a for group in fleet_hosts for a in ([group] if isinstance(group, str) else group)}
-    names = sorted(p.stem for p in _folder(directory).glob("robot-*.pem"))
-    return [r for r in (n.removeprefix("robot-") for n in names) if r not in agents]
+    ids = (r.removeprefix("robot-") for r in roles if r.startswith("robot-"))
+    return [r for r in ids if r not in agents]
 
 
 def ensure(directory: str | os.PathLike, ids: Sequence[str]) -> None:
@@ -546,9 +551,7 @@ def passwords(path: str | os.PathLike) -> dict[str, str]:
 
 def auth_robot_ids(path: str | os.PathLike, fleet_hosts: Iterable[Sequence[str]] = ()) -> list[str]:
     """The robot ids that a password file has a ``robot-<id>`` line for, fleet agents left out."""
-    agents = {a for group in fleet_hosts for a in ([group] if isinstance(group, str) else group)}
-    ids = [r.removeprefix("robot-") for r in passwords(path) if r.startswith("robot-")]
-    return [r for r in ids if r not in agents]
+    return _robots(passwords(path), fleet_hosts)
 
 
 def apply_auth(conf: zenoh.Config, path: str | os.PathLike, role: str, acl_ids: Iterable[str] | None = None,
