@@ -132,7 +132,7 @@ class ControllerNode:
         state = keys.state(self.id)
         transport = ZenohTransport(
             self.session, run_id, [keys.cmd(self.id), keys.tick(self.id, "controller")],
-            {state: (StateMsg, desc.channel("sc"))}, [] if clock else [keys.tick(self.id, "robot")],
+            {state: (StateMsg, desc.channel("sc"))}, {} if clock else {keys.tick(self.id, "robot"): state},
             clock=clock.now if clock else None, timed=[state] if clock else [])
         agent = ControllerAgent(desc, transport, self.id)
         active = ActiveRun(run_id, ChannelSwitch(desc), transport, state, lambda d, k: self._describe(run_id, d, k))

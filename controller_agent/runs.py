@@ -23,7 +23,6 @@ from hil.control import metrics
 from hil.protocol import keys
 from hil.protocol.control import RobotFigures
 from hil.protocol.descriptor import RunDescriptor
-from hil.protocol.messages import TickMsg
 from hil.protocol.switching import SwitchStalled
 from hil.transport import lockstep
 from hil.transport.clock import RealtimeClock
@@ -75,12 +74,12 @@ def begin(active: ActiveRun, agent: ControllerAgent, robot: Robot, beats: Heartb
 class TickPeer:
     """The robot agent, as the controller's lockstep side sees it over Zenoh: ticks and states."""
 
-    def __init__(self, active: ActiveRun, robot: Robot, dt: float):
-        self.active, self.robot, self.dt = active, robot, dt
+    def __init__(self, active: ActiveRun, robot: Robot):
+        self.active, self.robot = active, robot
         self.tick_out, self.tick_in = keys.tick(robot.id, "controller"), keys.tick(robot.id, "robot")
 
     def hand_over(self, event: lockstep.HandOver) -> None:
-        self.active.transport.publish(self.tick_out, TickMsg(event.k, event.sent), event.k * self.dt)
+        self.active.transport.hand_over(self.tick_out, event.k, event.sent)
 
     def wait(self, event: lockstep.Await) -> None:
         tick = self._wait(self.active.transport.wait_tick, self.tick_in, event.k)
@@ -94,7 +93,7 @@ class TickPeer:
 def run_lockstep(active: ActiveRun, agent: ControllerAgent, robot: Robot, beats: Heartbeats) -> None:
     """The run in lockstep with the robot agent (hil.transport.lockstep)."""
     side = lockstep.controller_side(agent, agent.desc.steps, lambda k: begin(active, agent, robot, beats, k))
-    lockstep.over(side, TickPeer(active, robot, agent.desc.dt))
+    lockstep.over(side, TickPeer(active, robot))
 
 
 def run_realtime(active: ActiveRun, agent: ControllerAgent, robot: Robot, beats: Heartbeats,

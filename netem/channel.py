@@ -123,6 +123,8 @@ class Channel:
 
     def due(self, now: float) -> list:
         """Messages whose time to send is at or before ``now`` [s], by sequence number."""
+        if not self._queue or self._queue[0][0] > now + TIME_EPS:
+            return []  # nothing due: most steps of a run
         out = []
         while self._queue and self._queue[0][0] <= now + TIME_EPS:
             send, _order, msg, arrival = heapq.heappop(self._queue)

@@ -193,7 +193,7 @@ class RobotNode:
                                          f" (--safety-timeout)")
         try:
             clock = RealtimeClock() if desc.clock == "realtime" else None
-            ticks = [] if clock else [keys.tick(rid, "controller")]
+            ticks = {} if clock else {keys.tick(rid, "controller"): keys.cmd(rid)}
             transport = ZenohTransport(
                 self.session, request.run, [keys.state(rid), keys.tick(rid, "robot")],
                 {keys.cmd(rid): (CommandMsg, desc.channel("ca"))}, ticks,

@@ -20,7 +20,6 @@ from dataclasses import dataclass, field
 from hil.control import metrics
 from hil.protocol import keys
 from hil.protocol.control import RobotFigures, TraceBatch, pack
-from hil.protocol.messages import TickMsg
 from hil.protocol.switching import ChannelSwitch, SwitchStalled
 from hil.transport import lockstep
 from hil.transport.clock import RealtimeClock
@@ -133,7 +132,7 @@ class TickPeer:
         self.commands = keys.cmd(robot_id)
 
     def hand_over(self, event: lockstep.HandOver) -> None:
-        self.active.transport.publish(self.tick_out, TickMsg(event.k, event.sent), event.k * self.active.agent.desc.dt)
+        self.active.transport.hand_over(self.tick_out, event.k, event.sent)
 
     def wait(self, event: lockstep.Await) -> None:
         tick = self._wait(self.active.transport.wait_tick, self.tick_in, event.k)

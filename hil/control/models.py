@@ -36,17 +36,40 @@ def unicycle(q: Sequence[float], nu: Sequence[float]) -> Vec:
 
 
 def rk4(f: Rhs, t: float, x: Vec, u: Sequence[float], dt: float, substeps: int = 1) -> Vec:
-    """Integrate ``x-dot = f(t, x, u)`` over ``dt`` [s] with ``substeps`` RK4 steps, u held."""
+    """Integrate ``x-dot = f(t, x, u)`` over ``dt`` [s] with ``substeps`` RK4 steps, u held.
+
+    The mobile robot's five states take ``_rk4_5``: the same arithmetic, term for term, written
+    out (the simulator's hottest loop); other sizes take the general form.
+    """
+    if len(x) == 5:
+        return _rk4_5(f, t, x, u, dt / substeps, substeps)
     h = dt / substeps
     h2, h6 = 0.5 * h, h / 6.0
     for _ in range(substeps):
         k1 = f(t, x, u)
-        k2 = f(t + h2, tuple(a + h2 * b for a, b in zip(x, k1)), u)
-        k3 = f(t + h2, tuple(a + h2 * b for a, b in zip(x, k2)), u)
-        k4 = f(t + h, tuple(a + h * b for a, b in zip(x, k3)), u)
-        x = tuple(a + h6 * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4))
+        k2 = f(t + h2, tuple([a + h2 * b for a, b in zip(x, k1)]), u)
+        k3 = f(t + h2, tuple([a + h2 * b for a, b in zip(x, k2)]), u)
+        k4 = f(t + h, tuple([a + h * b for a, b in zip(x, k3)]), u)
+        x = tuple([a + h6 * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)])
         t += h
     return x
+
+
+def _rk4_5(f: Rhs, t: float, x: Vec, u: Sequence[float], h: float, substeps: int) -> Vec:
+    h2, h6 = 0.5 * h, h / 6.0
+    x0, x1, x2, x3, x4 = x
+    for _ in range(substeps):
+        a0, a1, a2, a3, a4 = f(t, (x0, x1, x2, x3, x4), u)
+        b0, b1, b2, b3, b4 = f(t + h2, (x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3, x4 + h2 * a4), u)
+        c0, c1, c2, c3, c4 = f(t + h2, (x0 + h2 * b0, x1 + h2 * b1, x2 + h2 * b2, x3 + h2 * b3, x4 + h2 * b4), u)
+        d0, d1, d2, d3, d4 = f(t + h, (x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4), u)
+        x0 = x0 + h6 * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
+        x1 = x1 + h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+        x2 = x2 + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+        x3 = x3 + h6 * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
+        x4 = x4 + h6 * (a4 + 2.0 * b4 + 2.0 * c4 + d4)
+        t += h
+    return x0, x1, x2, x3, x4
 
 
 @dataclass(frozen=True)
@@ -117,8 +140,9 @@ class TorqueRobot:
     def rhs(self, t: float, x: Vec, u: Sequence[float]) -> Vec:
         """x-dot of (4.14) for state x and torques u: phi(nu) Theta + G u, written out."""
         (th1, th2), (g11, g12, g21, g22) = self.parameters(t)
-        v, w = x[3], x[4]
-        return (*unicycle(x, (v, w)), th1 * w * w + g11 * u[0] + g12 * u[1], -th2 * v * w + g21 * u[0] + g22 * u[1])
+        v, w = x[3], x[4]  # q-dot of unicycle(), written out
+        return (v * math.cos(x[2]), v * math.sin(x[2]), w,
+                th1 * w * w + g11 * u[0] + g12 * u[1], -th2 * v * w + g21 * u[0] + g22 * u[1])
 
     def limits(self) -> tuple[float, float]:
         """Input limits (|u1|, |u2|)."""
@@ -194,8 +218,9 @@ class VelocityRobot:
     def rhs(self, t: float, x: Vec, u: Sequence[float]) -> Vec:
         """x-dot of (5.12) for state x and velocity commands u: phi(nu) Theta + G u - h, written out."""
         (th1, th2, th3, th4), (p1, p2, p3) = self.parameters(t)
-        v, w = x[3], x[4]
-        return (*unicycle(x, (v, w)), -th1 * v + th2 * w * w + p1 * u[0] - p3, -th3 * v * w - th4 * w + p2 * u[1])
+        v, w = x[3], x[4]  # q-dot of unicycle(), written out
+        return (v * math.cos(x[2]), v * math.sin(x[2]), w,
+                -th1 * v + th2 * w * w + p1 * u[0] - p3, -th3 * v * w - th4 * w + p2 * u[1])
 
     def limits(self) -> tuple[float, float]:
         """Input limits (|v_in| [m/s], |w_in| [rad/s])."""

@@ -108,38 +108,74 @@ WIRE_TYPES = {StateMsg: "state", CommandMsg: "cmd", TickMsg: "tick", HeartbeatMs
 CONTENT_REASONS = frozenset({"missing or extra field", "sequence number", "misshapen field", "non-finite number"})
 
 
-def encode(msg, run: int) -> bytes:
-    """The msgpack wire form of a message (a type of WIRE_TYPES) of run ``run``."""
-    body = {f.name: getattr(msg, f.name) for f in fields(msg) if f.name != "version"}
-    return msgpack.packb({"v": msg.version, "type": WIRE_TYPES[type(msg)], "run": run, **body})
+_BODY = {kind: tuple(f.name for f in fields(kind) if f.name != "version") for kind in WIRE_TYPES}
+_ENVELOPE = frozenset({"v", "type", "run"})
+FOLDS_TICK = (StateMsg, CommandMsg)  # the channel messages that may carry their sender's hand-over
+
+
+def encode(msg, run: int, tick: int | None = None) -> bytes:
+    """The msgpack wire form of a message (a type of WIRE_TYPES) of run ``run``.
+
+    ``tick`` (channel messages only): the sender's lockstep phase of step ``tick`` ends with this
+    message, whose sequence number is the phase's last: the hand-over a TickMsg(tick, seq + 1) would
+    make, folded into the message it follows (an envelope field ``tick``, hil.transport.lockstep).
+    """
+    head = {"v": msg.version, "type": WIRE_TYPES[type(msg)], "run": run}
+    if tick is not None:
+        head["tick"] = tick
+    return msgpack.packb({**head, **{name: getattr(msg, name) for name in _BODY[type(msg)]}})
 
 
 def decode(data: bytes, kind: type[Message], run: int):
     """(message, None) if ``data`` is a valid ``kind`` of run ``run``, else (None, reason)."""
+    msg, reason, _ = decode_folded(data, kind, run)
+    return msg, reason
+
+
+def decode_folded(data: bytes, kind: type[Message], run: int):
+    """``decode``, and the step of the hand-over folded into the message (``encode``'s ``tick``):
+    (message, None, step or None), or (None, reason, None)."""
     try:
         obj = msgpack.unpackb(data, raw=False)
     except Exception:  # msgpack raises several unrelated types on garbage
-        return None, "not msgpack"
+        return None, "not msgpack", None
     if not isinstance(obj, dict):
-        return None, "not a map"
+        return None, "not a map", None
     if type(obj.get("v")) is not int or obj["v"] != SCHEMA_VERSION:
-        return None, "schema version"
+        return None, "schema version", None
     if obj.get("type") != WIRE_TYPES[kind]:
-        return None, "wrong type"
+        return None, "wrong type", None
     if obj.get("run") != run:
-        return None, "other run"
-    names = [f.name for f in fields(kind) if f.name != "version"]
-    if set(obj) != set(names) | {"v", "type", "run"}:
-        return None, "missing or extra field"
+        return None, "other run", None
+    names, tick = _BODY[kind], obj.pop("tick", None)
+    if len(obj) != len(names) + 3 or not _ENVELOPE.union(names).issuperset(obj) or (
+            tick is not None and kind not in FOLDS_TICK):
+        return None, "missing or extra field", None
+    if tick is not None and not _whole(tick, 0):
+        return None, "misshapen field", None
     values: dict[str, Any] = {n: tuple(obj[n]) if isinstance(obj[n], list) else obj[n] for n in names}
     msg = kind(**values)
     reason = problem(msg, kind)
-    return (None, reason) if reason else (msg, None)
+    return (None, reason, None) if reason else (msg, None, tick)
 
 
-def _numbers(v, n: int) -> bool:
-    return (isinstance(v, (tuple, list)) and len(v) == n
-            and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v))
+_REAL_TYPES = frozenset({int, float})
+
+
+def _flat(vectors) -> list | None:
+    """The numbers of ``vectors`` ((value, length) pairs) in one list, or None if one is misshapen."""
+    out: list = []
+    for v, n in vectors:
+        if not isinstance(v, (tuple, list)) or len(v) != n:
+            return None
+        out.extend(v)
+    return out
+
+
+def _reals(values: list) -> bool:
+    """Every value an int or a float, not a bool (exact types first: the common case, in C)."""
+    return all(map(_REAL_TYPES.__contains__, map(type, values))) or all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) for x in values)
 
 
 def _whole(x, lowest: int) -> bool:
@@ -165,21 +201,17 @@ def problem(msg, kind: type[Message]) -> str | None:
     if isinstance(msg, HeartbeatMsg):
         return None
     if isinstance(msg, AgentStateMsg):
-        vectors = [(msg.q, 3), (msg.dq, 3), (msg.ddq, 3)]
-        if not all(_numbers(v, n) for v, n in vectors):
-            return "misshapen field"
-        return None if all(math.isfinite(x) for v, _ in vectors for x in v) else "non-finite number"
-    if not _whole(msg.cfg, 1):
+        counter, vectors = 0, ((msg.q, 3), (msg.dq, 3), (msg.ddq, 3))
+    elif not _whole(msg.cfg, 1):
         return "misshapen field"
-    if isinstance(msg, StateMsg):
-        counter, vectors = msg.cmd_seq, [((msg.t, msg.hold), 2), (msg.q, 3), (msg.nu, 2)]
+    elif isinstance(msg, StateMsg):
+        counter, vectors = msg.cmd_seq, (((msg.t, msg.hold), 2), (msg.q, 3), (msg.nu, 2))
     else:
-        counter, vectors = msg.state_seq, [((msg.t, msg.theta_norm, msg.g_norm), 3), (msg.u, 2), (msg.alpha1, 2)]
-    if not _whole(counter, -1) or not all(_numbers(v, n) for v, n in vectors):
+        counter, vectors = msg.state_seq, (((msg.t, msg.theta_norm, msg.g_norm), 3), (msg.u, 2), (msg.alpha1, 2))
+    values = _flat(vectors)
+    if not _whole(counter, -1) or values is None or not _reals(values):
         return "misshapen field"
-    if not all(math.isfinite(x) for v, _ in vectors for x in v):
-        return "non-finite number"
-    return None
+    return None if all(map(math.isfinite, values)) else "non-finite number"
 
 
 def rejection(msg, kind: type[Message], last_seq: int | None) -> str | None:

@@ -87,6 +87,8 @@ def _wire_schema(carried: type) -> dict:
     body = TypeAdapter(carried).json_schema()
     props = {k: v for k, v in body["properties"].items() if k != "version"}
     names = [f.name for f in fields(carried) if f.name != "version"]
+    if carried in messages.FOLDS_TICK:  # optional: the lockstep hand-over folded into the message
+        props["tick"] = {"type": "integer", "minimum": 0}
     return {"title": carried.__name__, "type": "object",
             "properties": {"v": {"const": messages.SCHEMA_VERSION}, "type": {"const": messages.WIRE_TYPES[carried]},
                            "run": {"type": "integer"}, **props},

@@ -51,10 +51,9 @@ class PhasedChannel:
         return True
 
     def due(self, now: float) -> list:
-        channels = list(self.versions.values())
-        if len(channels) == 1:
-            return channels[0].due(now)
-        return list(heapq.merge(*(c.due(now) for c in channels), key=lambda m: m.seq))
+        if len(self.versions) == 1:
+            return next(iter(self.versions.values())).due(now)
+        return list(heapq.merge(*(c.due(now) for c in list(self.versions.values())), key=lambda m: m.seq))
 
     def next_delivery(self) -> float | None:
         times = [t for c in list(self.versions.values()) if (t := c.next_delivery()) is not None]

@@ -1,7 +1,8 @@
 """The Zenoh transport: the same seam as ``InMemoryTransport``, over a real Zenoh session.
 
-Received payloads wait in an inbox, untouched, until the agent's thread takes them at a step
-boundary (``poll``, or a lockstep ``wait_*``): there they are decoded and validated, counted and
+Received payloads wait in one inbox (a SimpleQueue: the Zenoh callback only puts the bytes there),
+untouched, until the agent's thread takes them at a step boundary (``poll``, or a lockstep
+``wait_*``, which blocks on the inbox itself, no polling): there they are decoded and validated, counted and
 dropped if bad (each reason logged once), and the valid ones are offered to the key's netem
 channel. In lockstep a message's arrival time is its virtual send time (the ``t`` it carries), so
 netem's decisions do not depend on the wall clock; in real time it is the receiver's clock when the
@@ -9,15 +10,21 @@ sample came in. Callback order never decides what the loop sees: due messages co
 sequence number. Each channel key's netem is a ``PhasedChannel``: a message goes through the
 impairments of the configuration version it carries. Heartbeats are validated and counted, never
 queued, and never go through netem.
+
+In lockstep a side's hand-over rides on the last channel message of its phase when there is one
+(``hand_over``: the message is held until the phase ends, then put with the step in its envelope),
+and goes as a TickMsg on the tick key only when the phase sent nothing: one put per phase, and one
+wake-up of the peer. The receiver takes a folded hand-over as that tick, before netem, which sees
+the message as it would any other.
 """
 
 from __future__ import annotations
 
 import itertools
 import logging
-import threading
+import queue
 import time
-from collections import Counter, deque
+from collections import Counter
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -41,17 +48,20 @@ class ZenohTransport:
     run : the run id every message of this run carries
     publish : keys this side puts to
     channels : per received channel key, (message type, its receiving-side netem channel)
-    ticks : received tick keys (lockstep)
+    ticks : per received tick key (lockstep), the channel key whose messages may carry its ticks folded in
     clock : the receiver's clock [s] in real time; None in lockstep
     timed : channel keys whose arrival ages (arrival on ``clock`` minus the t carried) are kept
     beats : received heartbeat keys (real time)
     """
 
     def __init__(self, session: zenoh.Session, run: int, publish: list[str],
-                 channels: dict[str, tuple[type[messages.Message], Channel]], ticks: Sequence[str] = (),
+                 channels: dict[str, tuple[type[messages.Message], Channel]], ticks: dict[str, str] | None = None,
                  clock: Callable[[], float] | None = None, timed: Sequence[str] = (), beats: Sequence[str] = ()):
         self.run = run
         self.clock = clock
+        ticks = ticks or {}
+        self._folded = {channel: tick for tick, channel in ticks.items()}  # channel key -> tick key
+        self._held: tuple[str, Any] | None = None  # lockstep: the phase's last channel message, not yet put
         self.channels = {key: PhasedChannel(channel) for key, (_, channel) in channels.items()}
         self._kinds = {key: kind for key, (kind, _) in channels.items()}
         self.beats: Counter = Counter()  # valid heartbeats received, per key
@@ -63,8 +73,7 @@ class ZenohTransport:
         self._contiguous: Counter = Counter()  # per key: sequence numbers 0 .. n-1 have all come in
         self._ticks: dict[str, dict] = {key: {} for key in ticks}
         self._tick_floor: dict[str, int] = {key: -1 for key in ticks}
-        self._inbox: dict[str, deque] = {key: deque() for key in self.dropped}
-        self._cond = threading.Condition()
+        self._inbox: queue.SimpleQueue = queue.SimpleQueue()  # (key, arrival or None, payload)
         self._logged: set[tuple[str, str]] = set()
         self._marks: list[dict[str, Counter]] = [{key: Counter() for key in self.dropped}]
         self._publishers = {key: session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
@@ -72,46 +81,78 @@ class ZenohTransport:
         self._subscribers = [session.declare_subscriber(key, self._callback(key)) for key in self.dropped]
 
     def _callback(self, key: str):
-        inbox, clock, cond = self._inbox[key], self.clock, self._cond
+        put, clock = self._inbox.put, self.clock
 
         def arrive(sample: zenoh.Sample) -> None:
-            item = (clock() if clock else None, sample.payload.to_bytes())
-            with cond:
-                inbox.append(item)
-                cond.notify_all()
+            put((key, clock() if clock else None, sample.payload.to_bytes()))
 
         return arrive
 
     def publish(self, key: str, msg: Any, t: float) -> None:
-        """Put ``msg`` under ``key`` (t is carried by the message itself)."""
-        self._publishers[key].put(messages.encode(msg, self.run))
+        """Put ``msg`` under ``key`` (t is carried by the message itself); in lockstep, hold it until
+        the next publish or the phase's hand-over."""
+        self._release()
+        if self.clock is None:
+            self._held = (key, msg)
+        else:
+            self._publishers[key].put(messages.encode(msg, self.run))
+
+    def hand_over(self, key: str, k: int, sent: int) -> None:
+        """This side's lockstep phase of step ``k`` is done after channel messages 0 .. ``sent`` - 1:
+        folded into the held message if it is the last of those, else a TickMsg on tick key ``key``."""
+        held, self._held = self._held, None
+        if held is not None and held[1].seq == sent - 1:
+            self._publishers[held[0]].put(messages.encode(held[1], self.run, tick=k))
+            return
+        if held is not None:
+            self._publishers[held[0]].put(messages.encode(held[1], self.run))
+        self._publishers[key].put(messages.encode(TickMsg(k, sent), self.run))
+
+    def _release(self) -> None:
+        if self._held is not None:
+            key, msg = self._held
+            self._held = None
+            self._publishers[key].put(messages.encode(msg, self.run))
 
     def poll(self, key: str, now: float) -> list:
         """Messages under ``key`` due at or before ``now`` [s], by sequence number."""
-        self._take(key)
+        self.take_all()
         return self.channels[key].due(now)
 
     def next_delivery(self, key: str) -> float | None:
         """The earliest pending delivery time [s] of ``key``'s valid messages."""
-        self._take(key)
+        self.take_all()
         return self.channels[key].next_delivery()
 
     def peek(self, key: str) -> tuple | None:
         """(time to send, message, arrival) of ``key``'s earliest pending valid message, or None."""
-        self._take(key)
+        self.take_all()
         return self.channels[key].peek()
 
     def wait(self, timeout: float) -> None:
         """Take what has arrived; if nothing had, block until a payload arrives or ``timeout`` [s]."""
+        if self._drain():
+            return
+        try:
+            self._handle(*self._inbox.get(timeout=max(0.0, timeout)))
+        except queue.Empty:
+            return
         self.take_all()
-        with self._cond:
-            if not any(self._inbox.values()):
-                self._cond.wait(max(0.0, timeout))
 
     def take_all(self) -> None:
         """Decode, validate and route everything that has arrived."""
-        for key in self._inbox:
-            self._take(key)
+        self._drain()
+
+    def _drain(self) -> int:
+        """take_all; how many payloads there were."""
+        n = 0
+        while True:
+            try:
+                item = self._inbox.get_nowait()
+            except queue.Empty:
+                return n
+            self._handle(*item)
+            n += 1
 
     def wait_received(self, key: str, count: int, timeout: float) -> bool:
         """Wait until messages 0 .. count - 1 of ``key`` have all come in (lockstep); False on timeout."""
@@ -155,6 +196,7 @@ class ZenohTransport:
         return [later - earlier for earlier, later in itertools.pairwise(marks)]
 
     def close(self) -> None:
+        self._release()
         for sub in self._subscribers:
             sub.undeclare()
         for pub in self._publishers.values():
@@ -162,38 +204,33 @@ class ZenohTransport:
 
     def _wait_until(self, ready: Callable[[], bool], timeout: float) -> bool:
         deadline = time.monotonic() + timeout
-        while True:
-            self.take_all()
-            if ready():
-                return True
+        self.take_all()
+        while not ready():
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 return False
-            self.wait(min(remaining, 0.05))
+            self.wait(remaining)
+        return True
 
-    def _take(self, key: str) -> None:
-        """Decode, validate and route what arrived under ``key``."""
-        inbox = self._inbox[key]
-        while True:
-            with self._cond:
-                if not inbox:
-                    return
-                arrival, data = inbox.popleft()
-            if key in self._beat_keys:
-                self._beat(key, data, arrival)
-                continue
-            kind, channel = self._kinds.get(key, TickMsg), self.channels.get(key)
-            msg, reason = messages.decode(data, kind, self.run)
-            if reason is None and self._seen(key, channel, msg.seq):
-                reason = "duplicate sequence number"
-            if reason:
-                self._drop(key, reason)
-            elif channel is None:
-                self._ticks[key][msg.seq] = msg
-            elif not channel.offer(msg, msg.t if arrival is None else arrival):
-                self._drop(key, "unknown configuration version")
-            else:
-                self._accept(key, msg, arrival)
+    def _handle(self, key: str, arrival: float | None, data: bytes) -> None:
+        """Decode, validate and route one payload that arrived under ``key``."""
+        if key in self._beat_keys:
+            self._beat(key, data, arrival)
+            return
+        kind, channel = self._kinds.get(key, TickMsg), self.channels.get(key)
+        msg, reason, folded = messages.decode_folded(data, kind, self.run)
+        if reason is None and self._seen(key, channel, msg.seq):
+            reason = "duplicate sequence number"
+        if reason:
+            self._drop(key, reason)
+        elif channel is None:
+            self._ticks[key][msg.seq] = msg
+        elif not channel.offer(msg, msg.t if arrival is None else arrival):
+            self._drop(key, "unknown configuration version")
+        else:
+            self._accept(key, msg, arrival)
+            if folded is not None:
+                self._folded_tick(key, folded, msg.seq + 1)
 
     def _beat(self, key: str, data: bytes, arrival: float | None) -> None:
         _, reason = messages.decode(data, HeartbeatMsg, self.run)
@@ -203,6 +240,16 @@ class ZenohTransport:
             self.beats[key] += 1
             if arrival is not None:
                 self.last_valid[key] = arrival
+
+    def _folded_tick(self, key: str, k: int, sent: int) -> None:
+        """A hand-over folded into an accepted message of ``key``, taken as its tick key's tick k."""
+        tick_key = self._folded.get(key)
+        if tick_key is None:
+            self._drop(key, "hand-over on a key that carries none")
+        elif self._seen(tick_key, None, k):
+            self._drop(tick_key, "duplicate sequence number")
+        else:
+            self._ticks[tick_key][k] = TickMsg(k, sent)
 
     def _seen(self, key: str, channel: PhasedChannel | None, seq: int) -> bool:
         if channel is None:

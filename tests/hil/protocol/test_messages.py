@@ -3,7 +3,16 @@ import math
 import msgpack
 import pytest
 
-from hil.protocol.messages import AgentStateMsg, CommandMsg, HeartbeatMsg, StateMsg, TickMsg, decode, encode
+from hil.protocol.messages import (
+    AgentStateMsg,
+    CommandMsg,
+    HeartbeatMsg,
+    StateMsg,
+    TickMsg,
+    decode,
+    decode_folded,
+    encode,
+)
 
 STATE = StateMsg(3, 0.06, (1.0, 2.0, 0.5), (0.1, 0.2))
 CMD = CommandMsg(7, 0.1, (0.3, -0.1), 2.5, 3.5, (0.2, 0.1))
@@ -61,3 +70,22 @@ def test_a_command_with_a_bad_state_seq_is_refused():
 def test_a_bad_agent_state_is_refused_with_a_reason(change, reason):
     data = msgpack.packb({**msgpack.unpackb(encode(AGENT, 2)), **change})
     assert decode(data, AgentStateMsg, 2) == (None, reason)
+
+
+def test_a_hand_over_folded_into_a_channel_message_comes_back_with_it():
+    assert decode_folded(encode(STATE, 11, tick=4), StateMsg, 11) == (STATE, None, 4)
+    assert decode_folded(encode(CMD, 11, tick=0), CommandMsg, 11) == (CMD, None, 0)
+    assert decode_folded(encode(STATE, 11), StateMsg, 11) == (STATE, None, None)  # the wire form before folding
+    assert decode(encode(STATE, 11, tick=4), StateMsg, 11) == (STATE, None)
+
+
+@pytest.mark.parametrize("data, kind, reason", [
+    (_map(tick=-1), StateMsg, "misshapen field"),
+    (_map(tick=1.5), StateMsg, "misshapen field"),
+    (_map(tick=True), StateMsg, "misshapen field"),
+    (msgpack.packb({**msgpack.unpackb(encode(TickMsg(4, 9), 11)), "tick": 4}), TickMsg, "missing or extra field"),
+    (msgpack.packb({**msgpack.unpackb(encode(HeartbeatMsg(2), 11)), "tick": 4}), HeartbeatMsg,
+     "missing or extra field"),
+])
+def test_a_bad_or_misplaced_hand_over_is_refused(data, kind, reason):
+    assert decode_folded(data, kind, 11) == (None, reason, None)

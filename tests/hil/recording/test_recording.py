@@ -79,9 +79,12 @@ def test_a_file_that_is_not_a_recording_is_refused_with_its_name(tmp_path):
 
 def test_raw_channels_name_their_wire_fields_in_their_schema():
     wire = msgpack.unpackb(messages.encode(messages.StateMsg(0, 0.0, (0, 0, 0), (0, 0)), 7))
+    folded = msgpack.unpackb(messages.encode(messages.StateMsg(0, 0.0, (0, 0, 0), (0, 0)), 7, tick=0))
     name, data = channels.raw_schema("hil/r1/state")
     schema = json.loads(data)
-    assert name == "hil.StateMsg" and set(schema["required"]) == set(wire) == set(schema["properties"])
+    assert name == "hil.StateMsg" and set(schema["required"]) == set(wire)
+    assert set(schema["properties"]) == set(folded) == set(wire) | {"tick"}  # the hand-over is optional
+    assert "tick" not in json.loads(channels.raw_schema("hil/r1/tick/robot")[1])["properties"]
     assert json.loads(channels.raw_schema("hil/r1/telemetry/trace")[1])["title"] == "TraceBatch"
     assert channels.raw_schema("hil/r1/something/else")[0] == "hil.Unknown"
 

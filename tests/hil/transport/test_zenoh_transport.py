@@ -35,7 +35,7 @@ def pair():
 
 def test_lockstep_delivery_uses_the_virtual_send_time_and_sequence_order(pair, caplog):
     a, b = pair
-    rx = ZenohTransport(b, 5, [], {"t/state": (StateMsg, Channel("delay 100ms"))}, ["t/tick"])
+    rx = ZenohTransport(b, 5, [], {"t/state": (StateMsg, Channel("delay 100ms"))}, {"t/tick": "t/state"})
     raw = a.declare_publisher("t/state")
     matched(raw)
     raw.put(encode(StateMsg(3, 0.04, (0.0, 0.0, 0.0), (0.0, 0.0)), 5))
@@ -57,9 +57,9 @@ def test_lockstep_delivery_uses_the_virtual_send_time_and_sequence_order(pair, c
 def test_ticks_and_realtime_arrival(pair):
     a, b = pair
     clock_start = time.monotonic()
-    rx = ZenohTransport(b, 1, [], {"t/state": (StateMsg, Channel())}, ["t/tick"],
+    rx = ZenohTransport(b, 1, [], {"t/state": (StateMsg, Channel())}, {"t/tick": "t/state"},
                         clock=lambda: time.monotonic() - clock_start, timed=["t/state"])
-    tx = ZenohTransport(a, 1, ["t/state", "t/tick"], {})
+    tx = ZenohTransport(a, 1, ["t/state", "t/tick"], {}, clock=lambda: 0.0)  # real time: puts at once
     for key in ("t/state", "t/tick"):  # session a knows b's subscribers (as tx's publishers will)
         matched(a.declare_publisher(key))
     tx.publish("t/tick", TickMsg(3, 1), 0.0)
@@ -74,6 +74,51 @@ def test_ticks_and_realtime_arrival(pair):
     assert 0.0 < rx.ages["t/state"][0] < 5.0  # arrival on the receiver's clock minus the t carried
     rx.close()
     tx.close()
+
+
+def _state(seq: int) -> StateMsg:
+    return StateMsg(seq, 0.02 * seq, (0.0, 0.0, 0.0), (0.0, 0.0))
+
+
+def test_a_lockstep_hand_over_rides_on_the_phases_last_message_or_goes_as_a_tick(pair):
+    a, b = pair
+    rx = ZenohTransport(b, 1, [], {"t/state": (StateMsg, Channel())}, {"t/tick": "t/state"})
+    tx = ZenohTransport(a, 1, ["t/state", "t/tick"], {})  # lockstep: no clock
+    puts: list[str] = []
+    raw = b.declare_subscriber("t/**", lambda sample: puts.append(str(sample.key_expr)))
+    for key in ("t/state", "t/tick"):
+        matched(a.declare_publisher(key))
+    tx.publish("t/state", _state(0), 0.0)
+    tx.publish("t/state", _state(1), 0.0)  # the held 0 goes now, plain
+    tx.hand_over("t/tick", 0, 2)  # 1 goes with the hand-over of step 0
+    assert rx.wait_tick("t/tick", 0, 5.0).sent == 2 and rx.wait_received("t/state", 2, 5.0)
+    tx.hand_over("t/tick", 1, 2)  # nothing sent in step 1: a tick
+    assert rx.wait_tick("t/tick", 1, 5.0).sent == 2
+    until(lambda: len(puts) == 3, what="the three puts")
+    assert puts == ["t/state", "t/state", "t/tick"]
+    assert [m.seq for m in rx.poll("t/state", 1.0)] == [0, 1]  # netem saw both messages
+    assert rx.drops() == {"t/state": {}, "t/tick": {}}
+    raw.undeclare()
+    rx.close()
+    tx.close()
+
+
+def test_a_folded_hand_over_is_counted_once_and_only_on_a_key_that_carries_them(pair):
+    a, b = pair
+    rx = ZenohTransport(b, 1, [], {"t/state": (StateMsg, Channel()), "t/other": (StateMsg, Channel())},
+                        {"t/tick": "t/state"})
+    raw, other = a.declare_publisher("t/state"), a.declare_publisher("t/other")
+    matched(raw)
+    matched(other)
+    raw.put(encode(_state(0), 1, tick=3))
+    raw.put(encode(_state(1), 1, tick=3))  # a second hand-over of step 3
+    other.put(encode(_state(0), 1, tick=4))
+    assert rx.wait_tick("t/tick", 3, 5.0).sent == 1
+    until(lambda: rx.take_all() or rx.drops()["t/other"], what="the misplaced hand-over's drop")
+    assert rx.drops() == {"t/state": {}, "t/other": {"hand-over on a key that carries none": 1},
+                          "t/tick": {"duplicate sequence number": 1}}
+    assert rx.wait_received("t/state", 2, 5.0)  # both messages themselves are valid
+    rx.close()
 
 
 def test_messages_go_through_the_netem_of_their_version_and_drops_count_per_phase(pair):
