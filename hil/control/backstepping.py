@@ -22,6 +22,7 @@ chosen) are listed in docs/errata.md.
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -78,7 +79,9 @@ def tracking_errors(
         q[1] - ref.q[1] + eta1[1],
         wrap(q[2] - ref.q[2]) + eta1[2],
     )
-    a = tuple(c * z - dr - kappa1 * e for c, z, dr, e in zip(c1, z1, ref.dq, eta1))
+    dq = ref.dq
+    a = (c1[0] * z1[0] - dq[0] - kappa1 * eta1[0], c1[1] * z1[1] - dq[1] - kappa1 * eta1[1],
+         c1[2] * z1[2] - dq[2] - kappa1 * eta1[2])
     c, s = math.cos(q[2]), math.sin(q[2])
     alpha1 = (-(c * a[0] + s * a[1]), -a[2])
     z2 = (nu[0] - alpha1[0] + eta2[0], nu[1] - alpha1[1] + eta2[1])
@@ -101,10 +104,8 @@ def alpha1_dot(
     """
     c, s = math.cos(q[2]), math.sin(q[2])
     qdot = (nu[0] * c, nu[0] * s, nu[1])
-    a_dot = tuple(
-        ci * (qd - dr + ed) - ddr - kappa1 * ed
-        for ci, qd, dr, ddr, ed in zip(c1, qdot, ref.dq, ref.ddq, eta_dot1)
-    )
+    a_dot = [ci * (qd - dr + ed) - ddr - kappa1 * ed
+             for ci, qd, dr, ddr, ed in zip(c1, qdot, ref.dq, ref.ddq, eta_dot1)]
     a = err.a
     return (-(nu[1] * (-s * a[0] + c * a[1])) - (c * a_dot[0] + s * a_dot[1]), -a_dot[2])
 
@@ -176,8 +177,8 @@ class AdaptiveBackstepping:
         th = self.theta_hat
         h0, h1 = self.model.h(self.p_hat)
         c, s = math.cos(q[2]), math.sin(q[2])
-        b0 = g.c2[0] * z2[0] - ad[0] + coupling * (c * z1[0] + s * z1[1]) + sum(x * y for x, y in zip(r0, th)) - h0
-        b1 = g.c2[1] * z2[1] - ad[1] + coupling * z1[2] + sum(x * y for x, y in zip(r1, th)) - h1
+        b0 = g.c2[0] * z2[0] - ad[0] + coupling * (c * z1[0] + s * z1[1]) + sum(map(operator.mul, r0, th)) - h0
+        b1 = g.c2[1] * z2[1] - ad[1] + coupling * z1[2] + sum(map(operator.mul, r1, th)) - h1
         g11, g12, g21, g22 = self.g_hat()
         det = g11 * g22 - g12 * g21
         u = (-(g22 * b0 - g12 * b1) / det, -(-g21 * b0 + g11 * b1) / det)
@@ -195,9 +196,7 @@ class AdaptiveBackstepping:
         z2 = out.err.z2
         r0, r1 = self.model.phi(nu[0], nu[1])
         g1, g2 = self.gains.gamma1, self.gains.gamma2
-        self.theta_hat = tuple(
-            t + dt * k * (a * z2[0] + b * z2[1]) for t, k, a, b in zip(self.theta_hat, g1, r0, r1)
-        )
+        self.theta_hat = tuple([t + dt * k * (a * z2[0] + b * z2[1]) for t, k, a, b in zip(self.theta_hat, g1, r0, r1)])
         y0, y1 = self.model.regressor(u_plant)
         p = [ph + dt * k * (a * z2[0] + b * z2[1]) for ph, k, a, b in zip(self.p_hat, g2, y0, y1)]
         if self.leakage:

@@ -217,7 +217,7 @@ class VelocityRobot:
 
     def rhs(self, t: float, x: Vec, u: Sequence[float]) -> Vec:
         """x-dot of (5.12) for state x and velocity commands u: phi(nu) Theta + G u - h, written out."""
-        (th1, th2, th3, th4), (p1, p2, p3) = self.parameters(t)
+        (th1, th2, th3, th4), (p1, p2, p3) = self.parameters(t) if self.uncertain else (self.theta, self.p)
         v, w = x[3], x[4]  # q-dot of unicycle(), written out
         return (v * math.cos(x[2]), v * math.sin(x[2]), w,
                 -th1 * v + th2 * w * w + p1 * u[0] - p3, -th3 * v * w - th4 * w + p2 * u[1])
