@@ -264,7 +264,7 @@ VALID_MESSAGES = {
     M.AgentStateMsg: st.builds(M.AgentStateMsg, seq=_SEQ, q=_vec(3), dq=_vec(3), ddq=_vec(3)),
 }
 _MESSAGE_KEYS = st.one_of(st.sampled_from(sorted({f for k in MESSAGE_KINDS for f in k.__dataclass_fields__}
-                                                 | {"v", "type", "run"})), KEYS)
+                                                 | {"v", "type", "run", "tick"})), KEYS)
 
 
 @dataclass(frozen=True)
@@ -279,7 +279,8 @@ class MessageCase:
 def _near_valid_message(draw) -> MessageCase:
     kind = draw(st.sampled_from(MESSAGE_KINDS))
     msg, run = draw(VALID_MESSAGES[kind]), draw(st.integers(0, 3))
-    obj = msgpack.unpackb(M.encode(msg, run))
+    tick = draw(st.one_of(st.none(), _SEQ)) if kind in M.FOLDS_TICK else None  # a lockstep hand-over folded in
+    obj = msgpack.unpackb(M.encode(msg, run, tick=tick))
     obj, n = draw(mutated(obj, wire_values(), _MESSAGE_KEYS))
     single = draw(st.booleans())
     try:
@@ -313,7 +314,9 @@ def _finite_vectors(msg) -> list[float]:
 
 
 def attempt_message(case: MessageCase) -> str | None:
-    msg, reason = M.decode(case.data, case.kind, case.run)
+    msg, reason, tick = M.decode_folded(case.data, case.kind, case.run)
+    check(M.decode(case.data, case.kind, case.run) == (msg, reason), "decode and decode_folded disagree")
+    check(tick is None or (type(tick) is int and tick >= 0 and case.kind in M.FOLDS_TICK), f"hand-over {tick!r}")
     if msg is None:
         check(isinstance(reason, str) and bool(reason), f"no reason for a refusal: {reason!r}")
         check(case.expected is None, f"a valid {case.kind.__name__} refused: {reason}")

@@ -117,7 +117,7 @@ class FleetRun:
 
 def limited(u: Sequence[float], limits: Sequence[float]) -> Vec:
     """u clipped to +-limits, a NaN replaced by 0."""
-    return tuple(0.0 if math.isnan(x) else max(-m, min(m, x)) for x, m in zip(u, limits))
+    return tuple([0.0 if math.isnan(x) else max(-m, min(m, x)) for x, m in zip(u, limits)])
 
 
 def follower_id(i: int) -> str:

@@ -70,11 +70,11 @@ def virtual_reference(graph: LeaderFollowerGraph, i: int, heading: float, states
         sources.append((leader, (0.0, 0.0, 0.0)))
     w = len(sources)
     di = displacements[i]
-    x = sum(s.q[0] + d[0] for s, d in sources) / w - di[0]
-    y = sum(s.q[1] + d[1] for s, d in sources) / w - di[1]
-    th = heading - sum(wrap(heading + di[2] - s.q[2] - d[2]) for s, d in sources) / w
-    dq = tuple(sum(s.dq[k] for s, _ in sources) / w for k in range(3))
-    ddq = tuple(sum(s.ddq[k] for s, _ in sources) / w for k in range(3))
+    x = sum([s.q[0] + d[0] for s, d in sources]) / w - di[0]
+    y = sum([s.q[1] + d[1] for s, d in sources]) / w - di[1]
+    th = heading - sum([wrap(heading + di[2] - s.q[2] - d[2]) for s, d in sources]) / w
+    dq = tuple([sum([s.dq[k] for s, _ in sources]) / w for k in range(3)])
+    ddq = tuple([sum([s.ddq[k] for s, _ in sources]) / w for k in range(3)])
     return RefSample((x, y, th), dq, ddq)
 
 

@@ -15,6 +15,7 @@ State vector ``x = (x [m], y [m], theta [rad], v [m/s], w [rad/s])``.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -137,9 +138,14 @@ class TorqueRobot:
         """Y(u) with G(P) u - h(P) = Y(u) P, rows (2 x 4), for torques u [N m]."""
         return (u[0], u[1], 0.0, 0.0), (0.0, 0.0, u[0], u[1])
 
+    @functools.cached_property
+    def _nominal(self) -> tuple[Vec, Vec]:
+        """(Theta, P) of a robot whose parameters do not vary, computed once."""
+        return self.parameters(0.0)
+
     def rhs(self, t: float, x: Vec, u: Sequence[float]) -> Vec:
         """x-dot of (4.14) for state x and torques u: phi(nu) Theta + G u, written out."""
-        (th1, th2), (g11, g12, g21, g22) = self.parameters(t)
+        (th1, th2), (g11, g12, g21, g22) = self.parameters(t) if self.uncertain else self._nominal
         v, w = x[3], x[4]  # q-dot of unicycle(), written out
         return (v * math.cos(x[2]), v * math.sin(x[2]), w,
                 th1 * w * w + g11 * u[0] + g12 * u[1], -th2 * v * w + g21 * u[0] + g22 * u[1])

@@ -3,6 +3,7 @@ cut short, the derived channels, and garbage in any of it."""
 
 import json
 import math
+from pathlib import Path
 
 import msgpack
 import pytest
@@ -51,6 +52,22 @@ def test_the_report_of_an_in_process_recording_gives_the_simulators_figures(tmp_
     for run, result in zip(runs, results):  # and the traces that the plots draw
         assert run.trace().q == result.robot.q and run.trace().sent == result.robot.sent
         assert run.controller_trace().sent == result.controller.sent
+
+
+BEFORE_FOLD = Path(__file__).parents[2] / "data" / "lockstep-before-fold.mcap"
+
+
+def test_a_recording_made_before_the_hand_over_was_folded_still_reports():
+    """``hil demo --set T=0.4 --mode ca --zeta 0.8 --record`` on the code before the lockstep hand-over
+    rode on the channel messages (every hand-over a TickMsg, no ``tick`` in any state or command)."""
+    recording = reader.read(BEFORE_FOLD)
+    runs = report.runs(recording.records)
+    assert len(runs) == 2 and [r.missing() for r in runs] == [None, None]
+    assert any(r.key.endswith("/tick/robot") for r in recording.records)
+    for run in runs:
+        recomputed = report.figures(run)
+        assert {k: recomputed[k] for k in run.figures if k != "wall_time_s"} == {
+            k: v for k, v in run.figures.items() if k != "wall_time_s"}
 
 
 def test_a_file_cut_anywhere_reads_as_a_prefix_of_its_messages(tmp_path):

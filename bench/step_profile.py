@@ -1,0 +1,149 @@
+"""Where a step spends its time: an in-process step, a lockstep step over Zenoh, a follower step.
+
+Run: python bench/step_profile.py [inprocess] [lockstep] [follower] [--top N]   (default: all three)
+
+- ``inprocess``: cProfile of ch5-lemniscate's two runs at zeta 0.8 through ``hil.mobile.sim``
+  (3000 steps each): the share of the time in each module, and the functions with the most time
+  of their own.
+- ``lockstep``: ``hil robot`` and ``hil controller`` each under cProfile, running the same runs in
+  lockstep over Zenoh on loopback: the share of each agent's main thread spent waiting for its peer
+  (blocked on the transport's inbox), putting, decoding, and in the agent's own phases.
+- ``follower``: cProfile of an in-process fleet (bench/fleet_scaling.py's ring of 64 followers):
+  the time per follower-step and its share by module.
+cProfile sees only the main thread and slows every Python call about twice: read the shares, not
+the absolute times.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import cProfile
+import pstats
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from fleet_scaling import scenario
+
+from hil import scenarios
+from hil.cli.common import free_port
+from hil.consensus import fleet
+from hil.mobile import sim
+
+ROOT = Path(__file__).resolve().parent.parent
+# main-thread functions of an agent in lockstep, by what they are
+LOCKSTEP_PARTS = {
+    "waiting for the peer": ("<method 'get' of '_queue.SimpleQueue' objects>",),
+    "putting": ("<method 'put' of 'builtins.Publisher' objects>",),
+    "decoding and validating": ("decode_folded",),
+    "the robot's sample": ("sample",), "the robot's actuate": ("actuate",), "the controller's step": ("step",),
+}
+
+
+def _module(path: str) -> str:
+    if path == "~":
+        return "built-in"
+    return str(Path(path).relative_to(ROOT)) if path.startswith(str(ROOT)) else "standard library and others"
+
+
+def by_module(stats: pstats.Stats) -> list[tuple[str, float]]:
+    """Each module's share of the time spent in its own functions."""
+    own: collections.Counter = collections.Counter()
+    for (path, _, _), (_, _, tottime, _, _) in stats.stats.items():  # type: ignore[attr-defined]
+        own[_module(path)] += tottime
+    total = sum(own.values())
+    return [(m, t / total) for m, t in own.most_common()]
+
+
+def show(title: str, stats: pstats.Stats, top: int) -> None:
+    print(f"\n{title}: share of the time by module")
+    for module, share in by_module(stats)[:top]:
+        print(f"  {100 * share:5.1f} %  {module}")
+    total = sum(v[2] for v in stats.stats.values())  # type: ignore[attr-defined]
+    rows = sorted(stats.stats.items(), key=lambda kv: -kv[1][2])[:top]  # type: ignore[attr-defined]
+    print("  functions with the most time of their own:")
+    for (path, line, name), (_, calls, tottime, _, _) in rows:
+        print(f"  {100 * tottime / total:5.1f} %  {calls:7d} calls  {name} ({_module(path)}:{line})")
+
+
+def profile_inprocess(top: int) -> None:
+    specs = scenarios.load("ch5-lemniscate", mode="ca", zetas=[0.8]).runs
+    sim.run(specs[0])  # imports and caches warm
+    profiler = cProfile.Profile()
+    profiler.enable()
+    for spec in specs:
+        sim.run(spec)
+    profiler.disable()
+    show(f"in-process, {sum(s.steps for s in specs)} steps of ch5-lemniscate", pstats.Stats(profiler), top)
+
+
+def _parts(stats: pstats.Stats) -> dict[str, float]:
+    """Cumulative time of the main thread's lockstep parts, and of the whole run loop."""
+    out: collections.Counter = collections.Counter()
+    for (path, _, name), (_, _, _, cumtime, _) in stats.stats.items():  # type: ignore[attr-defined]
+        agent = "robot_agent/agent.py" in path or "controller_agent/agent.py" in path
+        for part, names in LOCKSTEP_PARTS.items():
+            if name in names and (agent or not part.startswith("the ")):
+                out[part] += cumtime
+        if name == "over" and path.endswith("lockstep.py"):
+            out["loop"] += cumtime
+    return out
+
+
+def profile_lockstep(top: int) -> None:
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    hil = [sys.executable, "-m", "cProfile", "-o"]
+    with tempfile.TemporaryDirectory() as tmp:
+        robot_out, ctrl_out = Path(tmp) / "robot.prof", Path(tmp) / "controller.prof"
+        runs = len(scenarios.load("ch5-lemniscate", mode="ca", zetas=[0.8]).runs)
+        robot = subprocess.Popen([*hil, str(robot_out), "-m", "hil.cli", "--log-level", "warning", "robot",
+                                  "--id", "profile", "--listen", endpoint, "--runs", str(runs)])
+        time.sleep(1.0)  # the controller's connect is retried, this only spares it the first refusal
+        subprocess.run([*hil, str(ctrl_out), "-m", "hil.cli", "--log-level", "warning", "controller", "--id",
+                        "profile", "--scenario", "ch5-lemniscate", "--mode", "ca", "--zeta", "0.8", "--clock",
+                        "lockstep", "--connect", endpoint, "--json"], check=True, stdout=subprocess.DEVNULL)
+        robot.wait(timeout=60)
+        for who, path in (("robot agent", robot_out), ("controller agent", ctrl_out)):
+            stats = pstats.Stats(str(path))
+            parts = _parts(stats)
+            print(f"\nlockstep over Zenoh, the {who}'s main thread over its run loop:")
+            for part in LOCKSTEP_PARTS:
+                if parts[part]:
+                    print(f"  {100 * parts[part] / parts['loop']:5.1f} %  {part}")
+            print(f"  {100 * (1 - sum(v for k, v in parts.items() if k != 'loop') / parts['loop']):5.1f} %  "
+                  "the rest (step boundaries, waits' bookkeeping, trace)")
+
+
+def profile_follower(top: int, n: int = 64) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "ring.toml"
+        path.write_text(scenario("ring", n))
+        run = scenarios.load(str(path)).runs[0]
+    profiler = cProfile.Profile()
+    start = time.perf_counter()
+    profiler.enable()
+    fleet.simulate(run)
+    profiler.disable()
+    wall = time.perf_counter() - start
+    print(f"\nfollower steps: a ring of {n} followers, {run.steps} steps: "
+          f"{1e6 * wall / (n * run.steps):.0f} us per follower-step under cProfile")
+    show("follower steps", pstats.Stats(profiler), top)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("what", nargs="*", help="inprocess, lockstep or follower (default: all three)")
+    ap.add_argument("--top", type=int, default=12, help="rows per table (default 12)")
+    args = ap.parse_args()
+    profiles = {"inprocess": profile_inprocess, "lockstep": profile_lockstep, "follower": profile_follower}
+    if bad := [w for w in args.what if w not in profiles]:
+        ap.error(f"unknown profile {bad[0]!r}: choose from {', '.join(profiles)}")
+    for what in args.what or profiles:
+        profiles[what](args.top)
+
+
+if __name__ == "__main__":
+    main()
