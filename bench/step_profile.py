@@ -1,6 +1,6 @@
-"""Where a step spends its time: an in-process step, a lockstep step over Zenoh, a follower step.
+"""Where a step spends its time: an in-process step, a lockstep and a real-time step over Zenoh, a follower step.
 
-Run: python bench/step_profile.py [inprocess] [lockstep] [follower] [--top N]   (default: all three)
+Run: python bench/step_profile.py [inprocess] [lockstep] [realtime] [follower] [--top N]   (default: all four)
 
 - ``inprocess``: cProfile of ch5-lemniscate's two runs at zeta 0.8 through ``hil.mobile.sim``
   (3000 steps each): the share of the time in each module, and the functions with the most time
@@ -8,6 +8,10 @@ Run: python bench/step_profile.py [inprocess] [lockstep] [follower] [--top N]   
 - ``lockstep``: ``hil robot`` and ``hil controller`` each under cProfile, running the same runs in
   lockstep over Zenoh on loopback: the share of each agent's main thread spent waiting for its peer
   (blocked on the transport's inbox), putting, decoding, and in the agent's own phases.
+- ``realtime``: the same agents in real time at 50 Hz and in lockstep (10 s runs): the mean time
+  per call of the robot's sample and of the controller's taking of a state (what the
+  state-to-command latency is made of), in real time against lockstep. In real time each call
+  follows an idle wait of most of a period; in lockstep the agents run back to back.
 - ``follower``: cProfile of an in-process fleet (bench/fleet_scaling.py's ring of 64 followers):
   the time per follower-step and its share by module.
 cProfile sees only the main thread and slows every Python call about twice: read the shares, not
@@ -19,6 +23,7 @@ from __future__ import annotations
 import argparse
 import collections
 import cProfile
+import math
 import pstats
 import subprocess
 import sys
@@ -93,7 +98,8 @@ def _parts(stats: pstats.Stats) -> dict[str, float]:
     return out
 
 
-def profile_lockstep(top: int) -> None:
+def _agents(clock: str, overrides: tuple[str, ...] = ()) -> dict[str, pstats.Stats]:
+    """ch5-lemniscate's runs at zeta 0.8 by ``hil robot`` and ``hil controller``, each under cProfile."""
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     hil = [sys.executable, "-m", "cProfile", "-o"]
     with tempfile.TemporaryDirectory() as tmp:
@@ -104,17 +110,46 @@ def profile_lockstep(top: int) -> None:
         time.sleep(1.0)  # the controller's connect is retried, this only spares it the first refusal
         subprocess.run([*hil, str(ctrl_out), "-m", "hil.cli", "--log-level", "warning", "controller", "--id",
                         "profile", "--scenario", "ch5-lemniscate", "--mode", "ca", "--zeta", "0.8", "--clock",
-                        "lockstep", "--connect", endpoint, "--json"], check=True, stdout=subprocess.DEVNULL)
+                        clock, *overrides, "--connect", endpoint, "--json"], check=True, stdout=subprocess.DEVNULL)
         robot.wait(timeout=60)
-        for who, path in (("robot agent", robot_out), ("controller agent", ctrl_out)):
-            stats = pstats.Stats(str(path))
-            parts = _parts(stats)
-            print(f"\nlockstep over Zenoh, the {who}'s main thread over its run loop:")
-            for part in LOCKSTEP_PARTS:
-                if parts[part]:
-                    print(f"  {100 * parts[part] / parts['loop']:5.1f} %  {part}")
-            print(f"  {100 * (1 - sum(v for k, v in parts.items() if k != 'loop') / parts['loop']):5.1f} %  "
-                  "the rest (step boundaries, waits' bookkeeping, trace)")
+        return {"robot agent": pstats.Stats(str(robot_out)), "controller agent": pstats.Stats(str(ctrl_out))}
+
+
+def profile_lockstep(top: int) -> None:
+    for who, stats in _agents("lockstep").items():
+        parts = _parts(stats)
+        print(f"\nlockstep over Zenoh, the {who}'s main thread over its run loop:")
+        for part in LOCKSTEP_PARTS:
+            if parts[part]:
+                print(f"  {100 * parts[part] / parts['loop']:5.1f} %  {part}")
+        print(f"  {100 * (1 - sum(v for k, v in parts.items() if k != 'loop') / parts['loop']):5.1f} %  "
+              "the rest (step boundaries, waits' bookkeeping, trace)")
+
+
+def _per_call(stats: pstats.Stats, where: str, name: str) -> float:
+    """Mean time [s] per call of function ``name`` of a file ending in ``where``, with what it calls."""
+    for (path, _, fn), (_, calls, _, cumtime, _) in stats.stats.items():  # type: ignore[attr-defined]
+        if fn == name and path.endswith(where):
+            return cumtime / calls
+    return math.nan
+
+
+def profile_realtime(top: int) -> None:
+    rows = [("robot agent", "hil/control/references.py", "sample", "the robot's reference sample"),
+            ("robot agent", "hil/protocol/messages.py", "encode", "the robot's encoding of a state"),
+            ("controller agent", "hil/protocol/messages.py", "decode_folded", "the controller's decoding of a state"),
+            ("controller agent", "controller_agent/agent.py", "_evaluate", "the controller's control law")]
+    lock, real = _agents("lockstep", ("--set", "T=10")), _agents("realtime", ("--set", "T=10"))
+    print("\nreal time (50 Hz) against lockstep (back to back): the same computation, mean per call under cProfile")
+    for who, where, name, what in rows:
+        a, b = _per_call(lock[who], where, name), _per_call(real[who], where, name)
+        print(f"  {1e6 * b:6.0f} us in real time, {1e6 * a:6.0f} us in lockstep ({b / a:4.1f} x): {what}")
+    print("in real time, the whole path:")
+    for who, where, name, what in (("robot agent", "robot_agent/agent.py", "sample", "the robot's sample "
+                                    "(read, build, put the state)"),
+                                   ("controller agent", "controller_agent/agent.py", "receive", "the controller's "
+                                    "taking of a state (law, trigger, put the command)")):
+        print(f"  {1e6 * _per_call(real[who], where, name):6.0f} us: {what}")
 
 
 def profile_follower(top: int, n: int = 64) -> None:
@@ -135,10 +170,11 @@ def profile_follower(top: int, n: int = 64) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("what", nargs="*", help="inprocess, lockstep or follower (default: all three)")
+    ap.add_argument("what", nargs="*", help="inprocess, lockstep, realtime or follower (default: all four)")
     ap.add_argument("--top", type=int, default=12, help="rows per table (default 12)")
     args = ap.parse_args()
-    profiles = {"inprocess": profile_inprocess, "lockstep": profile_lockstep, "follower": profile_follower}
+    profiles = {"inprocess": profile_inprocess, "lockstep": profile_lockstep, "realtime": profile_realtime,
+                "follower": profile_follower}
     if bad := [w for w in args.what if w not in profiles]:
         ap.error(f"unknown profile {bad[0]!r}: choose from {', '.join(profiles)}")
     for what in args.what or profiles:
