@@ -14,8 +14,8 @@ Run: python bench/step_profile.py [inprocess] [lockstep] [realtime] [follower] [
   follows an idle wait of most of a period; in lockstep the agents run back to back.
 - ``follower``: cProfile of an in-process fleet (bench/fleet_scaling.py's ring of 64 followers):
   the time per follower-step and its share by module.
-cProfile sees only the main thread and slows every Python call about twice: read the shares, not
-the absolute times.
+cProfile sees only the main thread and adds a cost to every Python call: read the shares and the
+ratios, not the absolute times.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ ROOT = Path(__file__).resolve().parent.parent
 # main-thread functions of an agent in lockstep, by what they are
 LOCKSTEP_PARTS = {
     "waiting for the peer": ("<method 'get' of '_queue.SimpleQueue' objects>",),
-    "putting": ("<method 'put' of 'builtins.Publisher' objects>",),
+    "putting (channel messages, ticks, trace batches)": ("<method 'put' of 'builtins.Publisher' objects>",),
     "decoding and validating": ("decode_folded",),
     "the robot's sample": ("sample",), "the robot's actuate": ("actuate",), "the controller's step": ("step",),
 }
@@ -107,11 +107,16 @@ def _agents(clock: str, overrides: tuple[str, ...] = ()) -> dict[str, pstats.Sta
         runs = len(scenarios.load("ch5-lemniscate", mode="ca", zetas=[0.8]).runs)
         robot = subprocess.Popen([*hil, str(robot_out), "-m", "hil.cli", "--log-level", "warning", "robot",
                                   "--id", "profile", "--listen", endpoint, "--runs", str(runs)])
-        time.sleep(1.0)  # the controller's connect is retried, this only spares it the first refusal
-        subprocess.run([*hil, str(ctrl_out), "-m", "hil.cli", "--log-level", "warning", "controller", "--id",
-                        "profile", "--scenario", "ch5-lemniscate", "--mode", "ca", "--zeta", "0.8", "--clock",
-                        clock, *overrides, "--connect", endpoint, "--json"], check=True, stdout=subprocess.DEVNULL)
-        robot.wait(timeout=60)
+        try:
+            time.sleep(1.0)  # the controller's connect is retried, this only spares it the first refusal
+            subprocess.run([*hil, str(ctrl_out), "-m", "hil.cli", "--log-level", "warning", "controller", "--id",
+                            "profile", "--scenario", "ch5-lemniscate", "--mode", "ca", "--zeta", "0.8", "--clock",
+                            clock, *overrides, "--connect", endpoint, "--json"], check=True,
+                           stdout=subprocess.DEVNULL)
+            robot.wait(timeout=60)
+        finally:
+            if robot.poll() is None:
+                robot.kill()
         return {"robot agent": pstats.Stats(str(robot_out)), "controller agent": pstats.Stats(str(ctrl_out))}
 
 
@@ -123,7 +128,7 @@ def profile_lockstep(top: int) -> None:
             if parts[part]:
                 print(f"  {100 * parts[part] / parts['loop']:5.1f} %  {part}")
         print(f"  {100 * (1 - sum(v for k, v in parts.items() if k != 'loop') / parts['loop']):5.1f} %  "
-              "the rest (step boundaries, waits' bookkeeping, trace)")
+              "the rest (step boundaries, waits' bookkeeping, building the trace batches)")
 
 
 def _per_call(stats: pstats.Stats, where: str, name: str) -> float:

@@ -147,11 +147,12 @@ def decode_folded(data: bytes, kind: type[Message], run: int):
         return None, "wrong type", None
     if obj.get("run") != run:
         return None, "other run", None
-    names, tick = _BODY[kind], obj.pop("tick", None)
+    names, folded = _BODY[kind], "tick" in obj
+    tick = obj.pop("tick", None)
     if len(obj) != len(names) + 3 or not _ENVELOPE.union(names).issuperset(obj) or (
-            tick is not None and kind not in FOLDS_TICK):
+            folded and kind not in FOLDS_TICK):
         return None, "missing or extra field", None
-    if tick is not None and not _whole(tick, 0):
+    if folded and not _whole(tick, 0):
         return None, "misshapen field", None
     values: dict[str, Any] = {n: tuple(obj[n]) if isinstance(obj[n], list) else obj[n] for n in names}
     msg = kind(**values)

@@ -14,8 +14,10 @@ queued, and never go through netem.
 In lockstep a side's hand-over rides on the last channel message of its phase when there is one
 (``hand_over``: the message is held until the phase ends, then put with the step in its envelope),
 and goes as a TickMsg on the tick key only when the phase sent nothing: one put per phase, and one
-wake-up of the peer. The receiver takes a folded hand-over as that tick, before netem, which sees
-the message as it would any other.
+wake-up of the peer. The receiver takes a folded hand-over as that tick once the message is
+accepted (valid, new, of a known configuration version, and on the key that carries the peer's
+hand-overs; elsewhere ``tick`` is an extra field); netem then delays or loses the message as any
+other, and the hand-over stands.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from __future__ import annotations
 import itertools
 import logging
 import queue
+import threading
 import time
 from collections import Counter
 from collections.abc import Callable, Sequence
@@ -134,7 +137,7 @@ class ZenohTransport:
         if self._drain():
             return
         try:
-            self._handle(*self._inbox.get(timeout=max(0.0, timeout)))
+            self._handle(*self._inbox.get(timeout=min(max(0.0, timeout), threading.TIMEOUT_MAX)))
         except queue.Empty:
             return
         self.take_all()
@@ -219,7 +222,9 @@ class ZenohTransport:
             return
         kind, channel = self._kinds.get(key, TickMsg), self.channels.get(key)
         msg, reason, folded = messages.decode_folded(data, kind, self.run)
-        if reason is None and self._seen(key, channel, msg.seq):
+        if reason is None and folded is not None and key not in self._folded:
+            reason = "missing or extra field"  # a hand-over on a key that carries none
+        elif reason is None and self._seen(key, channel, msg.seq):
             reason = "duplicate sequence number"
         if reason:
             self._drop(key, reason)
@@ -242,11 +247,10 @@ class ZenohTransport:
                 self.last_valid[key] = arrival
 
     def _folded_tick(self, key: str, k: int, sent: int) -> None:
-        """A hand-over folded into an accepted message of ``key``, taken as its tick key's tick k."""
-        tick_key = self._folded.get(key)
-        if tick_key is None:
-            self._drop(key, "hand-over on a key that carries none")
-        elif self._seen(tick_key, None, k):
+        """A hand-over folded into an accepted message of ``key`` (one that carries them), taken as
+        its tick key's tick k."""
+        tick_key = self._folded[key]
+        if self._seen(tick_key, None, k):
             self._drop(tick_key, "duplicate sequence number")
         else:
             self._ticks[tick_key][k] = TickMsg(k, sent)

@@ -14,7 +14,8 @@ from hil.transport.zenoh_session import answers
 from tests.integration.conftest import agents, epochs, hil, session_at, single_run, wait_running
 from tests.waiting import until
 
-T = 48.0  # [s] the run must outlast the test's changes: under two CPU hogs and the parallel tests 34 s did not
+T = 60.0  # [s] the run must outlast the test's changes: under two CPU hogs and the parallel tests 34 s and
+# (once, with a third load beside them) 48 s did not
 SAFETY = 0.5  # [s] the robot agent's default safety timeout
 
 

@@ -81,6 +81,8 @@ def test_a_hand_over_folded_into_a_channel_message_comes_back_with_it():
 
 @pytest.mark.parametrize("data, kind, reason", [
     (_map(tick=-1), StateMsg, "misshapen field"),
+    (_map(tick=None), StateMsg, "misshapen field"),
+    (msgpack.packb({**msgpack.unpackb(encode(TickMsg(4, 9), 11)), "tick": None}), TickMsg, "missing or extra field"),
     (_map(tick=1.5), StateMsg, "misshapen field"),
     (_map(tick=True), StateMsg, "misshapen field"),
     (msgpack.packb({**msgpack.unpackb(encode(TickMsg(4, 9), 11)), "tick": 4}), TickMsg, "missing or extra field"),
