@@ -8,11 +8,12 @@ channel. In lockstep a message's arrival time is its virtual send time (the ``t`
 netem's decisions do not depend on the wall clock; in real time it is the receiver's clock when the
 sample came in. Callback order never decides what the loop sees: due messages come out by
 sequence number. Each channel key's netem is a ``PhasedChannel``: a message goes through the
-impairments of the configuration version it carries. Heartbeats are validated and counted, never
-queued, and never go through netem.
+impairments of the configuration version it carries. Heartbeats are validated and counted as they
+are taken, and never go through netem.
 
 In lockstep a side's hand-over rides on the last channel message of its phase when there is one
-(``hand_over``: the message is held until the phase ends, then put with the step in its envelope),
+(``hand_over``: each message is held until the next publish or the hand-over, and the phase's last
+is put with the step in its envelope),
 and goes as a TickMsg on the tick key only when the phase sent nothing: one put per phase, and one
 wake-up of the peer. The receiver takes a folded hand-over as that tick once the message is
 accepted (valid, new, of a known configuration version, and on the key that carries the peer's
