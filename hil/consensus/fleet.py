@@ -147,7 +147,8 @@ class Follower:
         self._applied: Vec = (0.0, 0.0)  # u^ET(t - tau): what the plant has
         self.held: dict[str, LinkMsg] = {}  # the latest state from each neighbour (and the leader)
         me = follower_id(self.index)
-        self.links = {s: run.link_channel(s, me) for s, r in link_ids(run.graph) if r == me}  # in-links
+        senders = [LEADER] * run.graph.B[self.index] + [follower_id(j) for j in run.graph.neighbours(self.index)]
+        self.links = {s: run.link_channel(s, me) for s in senders}  # in-links, in link_ids' order
         self.trace = FollowerTrace()
         self.diverged_at: int | None = None  # the step after which the state left BOUND
 

@@ -54,7 +54,8 @@ class LeaderFollowerGraph:
             if b not in (0, 1) or isinstance(b, bool):
                 raise ConfigError(f"{where}: B[{i + 1}] = {b!r} must be 0 or 1")
         graph = cls(tuple(tuple(row) for row in A), tuple(B))
-        unreachable = [i + 1 for i in range(n) if i not in graph.reachable()]
+        reached = graph.reachable()
+        unreachable = [i + 1 for i in range(n) if i not in reached]
         if unreachable:
             raise ConfigError(f"{where}: follower{'s' if len(unreachable) > 1 else ''} "
                               f"{', '.join(map(str, unreachable))} cannot be reached from the leader")
@@ -83,13 +84,16 @@ class LeaderFollowerGraph:
 
     def weight(self, i: int) -> int:
         """a-bar_i + b_i: how many states follower i's consensus error sums."""
-        return sum(self.A[i]) + self.B[i]
+        return len(self._neighbours[i]) + self.B[i]
 
     def reachable(self) -> set[int]:
         """The followers a path from the leader reaches."""
         seen = {i for i, b in enumerate(self.B) if b}
         todo = deque(seen)
-        listeners = [[i for i in range(self.size) if self.A[i][j]] for j in range(self.size)]
+        listeners: list[list[int]] = [[] for _ in range(self.size)]
+        for i in range(self.size):
+            for j in self.neighbours(i):
+                listeners[j].append(i)
         while todo:
             j = todo.popleft()
             for i in listeners[j]:
