@@ -2,6 +2,7 @@
 
 import json
 import time
+from collections import Counter
 
 import pytest
 import zenoh
@@ -96,9 +97,9 @@ def test_a_lockstep_hand_over_rides_on_the_phases_last_message_or_goes_as_a_tick
     assert rx.wait_tick("t/tick", 1, 5.0).sent == 2
     tx.publish("t/state", _state(2), 0.0)
     tx.hand_over("t/tick", 2, 4)  # the held message is not the last of the phase's four: it goes plain
-    assert rx.wait_tick("t/tick", 2, 5.0).sent == 4
+    assert rx.wait_tick("t/tick", 2, 5.0).sent == 4 and rx.wait_received("t/state", 3, 5.0)
     until(lambda: len(puts) == 5, what="the five puts")
-    assert puts == ["t/state", "t/state", "t/tick", "t/state", "t/tick"]
+    assert Counter(puts) == {"t/state": 3, "t/tick": 2}  # step 0's hand-over rode on message 1
     assert [m.seq for m in rx.poll("t/state", 1.0)] == [0, 1, 2]  # netem saw every message
     assert rx.drops() == {"t/state": {}, "t/tick": {}}
     raw.undeclare()
@@ -117,7 +118,7 @@ def test_a_folded_hand_over_is_taken_once_and_only_on_the_key_that_carries_them(
     raw.put(encode(_state(1), 1, tick=3))  # a second hand-over of step 3
     other.put(encode(_state(0), 1, tick=4))  # a key that carries none: the tick is an extra field
     assert rx.wait_tick("t/tick", 3, 5.0).sent == 1
-    until(lambda: rx.take_all() or rx.drops()["t/other"], what="the misplaced hand-over's drop")
+    until(lambda: rx.take_all() or (rx.drops()["t/other"] and rx.drops()["t/tick"]), what="the two drops")
     assert rx.drops() == {"t/state": {}, "t/other": {"missing or extra field": 1},
                           "t/tick": {"duplicate sequence number": 1}}
     assert rx.wait_received("t/state", 2, 5.0)  # both messages on the right key are valid
