@@ -9,6 +9,7 @@ import json
 import math
 import os
 import socket
+import subprocess
 import sys
 import tomllib
 
@@ -285,6 +286,20 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def end_process(proc: subprocess.Popen, patience: float) -> None:
+    """Wait ``patience`` [s] for ``proc`` to end, then SIGTERM it (as Ctrl-C would), then SIGKILL it
+    if it has not ended 10 s later."""
+    try:
+        proc.wait(timeout=patience)
+    except subprocess.TimeoutExpired:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
 
 
 def robot_scenario(args: argparse.Namespace, name: str):

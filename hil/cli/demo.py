@@ -88,7 +88,7 @@ def run(args, scenario, robot_id: str = "demo") -> tuple[int, list[dict] | None]
         out, _ = ctrl.communicate()
     finally:
         for agent, patience in ((ctrl, 0.0), (robot, 10 if ctrl.returncode == 0 else 0.1)):
-            _end(agent, patience)  # the controller through its finally blocks: its recorder stops too
+            common.end_process(agent, patience)  # the controller through its finally blocks: its recorder stops too
     if ctrl.returncode != 0:
         print(f"hil demo: the controller agent failed (exit {ctrl.returncode})", file=sys.stderr)
         try:  # the runs done before the failure, if it printed them
@@ -98,15 +98,3 @@ def run(args, scenario, robot_id: str = "demo") -> tuple[int, list[dict] | None]
         return ctrl.returncode, completed
     return 0, json.loads(out)["runs"]
 
-
-def _end(proc: subprocess.Popen, patience: float) -> None:
-    """Wait ``patience`` [s] for ``proc`` to end, then SIGTERM it (as Ctrl-C would), then SIGKILL."""
-    try:
-        proc.wait(timeout=patience)
-    except subprocess.TimeoutExpired:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()

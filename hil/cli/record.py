@@ -144,13 +144,7 @@ class Recorder:
 
     def _stop(self) -> None:
         """Ask the recorder to close its file now (SIGTERM); kill it if it does not within 10 s."""
-        if self.proc.poll() is None:
-            self.proc.terminate()
-        try:
-            self.proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
+        common.end_process(self.proc, 0)
         if self.proc.stdout:
             self.proc.stdout.close()
 
