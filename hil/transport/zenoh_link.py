@@ -104,12 +104,12 @@ class ZenohTransport:
     def hand_over(self, key: str, k: int, sent: int) -> None:
         """This side's lockstep phase of step ``k`` is done after channel messages 0 .. ``sent`` - 1:
         folded into the held message if it is the last of those, else a TickMsg on tick key ``key``."""
-        held, self._held = self._held, None
+        held = self._held
         if held is not None and held[1].seq == sent - 1:
+            self._held = None
             self._publishers[held[0]].put(messages.encode(held[1], self.run, tick=k))
             return
-        if held is not None:
-            self._publishers[held[0]].put(messages.encode(held[1], self.run))
+        self._release()
         self._publishers[key].put(messages.encode(TickMsg(k, sent), self.run))
 
     def _release(self) -> None:
