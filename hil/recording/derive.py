@@ -56,7 +56,7 @@ class Derivation:
     def sample_time(self, record: Record) -> int | None:
         """The wall-clock time [ns] of the step a state, command or trace batch belongs to, if known."""
         body = unpacked_map(record.payload) or {}
-        clock, t = self._clock(body), body.get("t")
+        clock, t = _clock_of(self.runs, body), body.get("t")
         if isinstance(t, list):
             t = t[0] if t else None
         return self._at(clock, t) if clock and _plausible(t) else None
@@ -79,9 +79,6 @@ class Derivation:
         dt = described.descriptor.get("dt")
         self.runs[described.run] = RunClock(max(record.received, self.end),
                                             float(dt) if isinstance(dt, (int, float)) and dt > 0 else None)
-
-    def _clock(self, body: dict) -> RunClock | None:
-        return _clock_of(self.runs, body)
 
     def _at(self, clock: RunClock, t: float) -> int:
         return clock.epoch + round(t * 1e9)
@@ -108,7 +105,7 @@ class Derivation:
         return out
 
     def _event(self, what: str, body: dict) -> list[Derived]:
-        clock, t = self._clock(body), body.get("t")
+        clock, t = _clock_of(self.runs, body), body.get("t")
         if clock is None or not _plausible(t):
             return []
         if what == "state":
@@ -136,8 +133,11 @@ class FleetDerivation:
         self.runs: dict[int, RunClock] = {}  # by the runs' message tags
 
     def sample_time(self, record: Record) -> int | None:
-        body = unpacked_map(record.payload) or {}
-        clock, k = self._clock(body), body.get("seq")
+        return self._time(unpacked_map(record.payload) or {})
+
+    def _time(self, body: dict) -> int | None:
+        """The wall-clock time [ns] of the step an agent's state (as a map) belongs to, if known."""
+        clock, k = _clock_of(self.runs, body), body.get("seq")
         return clock.epoch + round(k * (clock.dt or 0.0) * 1e9) if clock and _plausible(k) else None
 
     def feed(self, record: Record) -> list[Derived]:
@@ -151,13 +151,10 @@ class FleetDerivation:
                     epoch += round(steps * dt * 1e9)
             return []
         body = unpacked_map(record.payload) or {}
-        at, q = self.sample_time(record), body.get("q")
+        at, q = self._time(body), body.get("q")
         if what != "state" or at is None or not (isinstance(q, list) and len(q) == 3 and all(map(_finite, q))):
             return []
         return [(f"/{record.key.split('/')[1]}/pose", _pose(_stamp(at), q), at)]
-
-    def _clock(self, body: dict) -> RunClock | None:
-        return _clock_of(self.runs, body)
 
 
 def _clock_of(runs: dict[int, RunClock], body: dict) -> RunClock | None:
