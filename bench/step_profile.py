@@ -158,19 +158,38 @@ def profile_realtime(top: int) -> None:
 
 
 def profile_follower(top: int, n: int = 64) -> None:
+    runs = {}
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "ring.toml"
-        path.write_text(scenario("ring", n))
-        run = scenarios.load(str(path)).runs[0]
+        for size in (4, 8, 16, n):
+            path = Path(tmp) / f"ring{size}.toml"
+            path.write_text(scenario("ring", size))
+            runs[size] = scenarios.load(str(path)).runs[0]
+    run = runs[n]
+    print("\nfollower steps, without the profiler (rings; the arrays against the per-agent reference):")
+    for size, r in runs.items():
+        arrays, agents = _wall(fleet.simulate, r), _wall(fleet.simulate_agents, r)
+        per = 1e6 / (size * r.steps)
+        print(f"  {size:4d} followers: arrays {arrays * per:6.1f} us, per agent {agents * per:6.1f} us per "
+              f"follower-step ({agents / arrays:.2f} x)")
     profiler = cProfile.Profile()
     start = time.perf_counter()
     profiler.enable()
     fleet.simulate(run)
     profiler.disable()
     wall = time.perf_counter() - start
-    print(f"\nfollower steps: a ring of {n} followers, {run.steps} steps: "
+    print(f"follower steps: a ring of {n} followers, {run.steps} steps: "
           f"{1e6 * wall / (n * run.steps):.0f} us per follower-step under cProfile")
     show("follower steps", pstats.Stats(profiler), top)
+
+
+def _wall(simulate, run) -> float:
+    """The best of three wall times [s] of ``simulate(run)``."""
+    best = float("inf")
+    for _ in range(3):
+        start = time.perf_counter()
+        simulate(run)
+        best = min(best, time.perf_counter() - start)
+    return best
 
 
 def main() -> None:

@@ -261,7 +261,8 @@ VALID_MESSAGES = {
                             alpha1=_vec(2), state_seq=_COUNTER, cfg=_CFG),
     M.TickMsg: st.builds(M.TickMsg, seq=_SEQ, sent=_SEQ),
     M.HeartbeatMsg: st.builds(M.HeartbeatMsg, seq=_SEQ),
-    M.AgentStateMsg: st.builds(M.AgentStateMsg, seq=_SEQ, q=_vec(3), dq=_vec(3), ddq=_vec(3)),
+    M.AgentStatesMsg: st.builds(M.AgentStatesMsg, seq=_SEQ, states=st.lists(_vec(9), min_size=1, max_size=3).map(
+        lambda rows: struct.pack(f"<{9 * len(rows)}d", *(x for r in rows for x in r)))),
 }
 _MESSAGE_KEYS = st.one_of(st.sampled_from(sorted({f for k in MESSAGE_KINDS for f in k.__dataclass_fields__}
                                                  | {"v", "type", "run", "tick"})), KEYS)
@@ -308,8 +309,8 @@ def _finite_vectors(msg) -> list[float]:
         return [msg.t, msg.hold, *msg.q, *msg.nu]
     if isinstance(msg, M.CommandMsg):
         return [msg.t, msg.theta_norm, msg.g_norm, *msg.u, *msg.alpha1]
-    if isinstance(msg, M.AgentStateMsg):
-        return [*msg.q, *msg.dq, *msg.ddq]
+    if isinstance(msg, M.AgentStatesMsg):
+        return list(struct.unpack(f"<{len(msg.states) // 8}d", msg.states))
     return []
 
 
@@ -327,6 +328,9 @@ def attempt_message(case: MessageCase) -> str | None:
     for name, n in lengths.items():
         v = getattr(msg, name, None)
         check(v is None or (isinstance(v, tuple) and len(v) == n), f"{name}={v!r}")
+    if isinstance(msg, M.AgentStatesMsg):
+        states = msg.states
+        check(type(states) is bytes and states and len(states) % M.AGENT_STATE_BYTES == 0, f"states={states!r}")
     values = _finite_vectors(msg)
     check(all(type(x) in (int, float) and math.isfinite(x) for x in values), f"non-finite or non-number in {msg!r}")
     for name, lowest in (("cmd_seq", -1), ("state_seq", -1), ("sent", 0), ("cfg", 1)):

@@ -34,6 +34,8 @@ def register(sub) -> None:
     fhost.add_argument("--agents", type=common.agents, required=True, metavar="IDS",
                        help="comma-separated agent ids: leader, f1, f2, ...")
     _options(fhost)
+    fhost.add_argument("--json", action="store_true", help="print the figures of this host's followers in every "
+                       "run (agents, links, dropped_messages) as one JSON object")
     common.zenoh_client(fhost, role="robot-{fleet}-{agents[0]}")
     fleet.set_defaults(func=cmd_fleet, agent=True)
 
@@ -80,9 +82,14 @@ def cmd_fleet(args: argparse.Namespace) -> int:
         if unknown:
             raise ConfigError(f"--agents: {', '.join(unknown)} not in the fleet of {fleet.name!r}")
         try:
-            process.host(zenoh_session.config(args), args.fleet, fleet.runs, args.agents, args.timeout)
+            runs = process.host(zenoh_session.config(args), args.fleet, fleet.runs, args.agents, args.timeout)
         except (process.FleetFailed, zenoh_session.SessionUnavailable) as exc:
             return common.fail(args, exc, "fleet host")
+        if args.json:
+            common.print_json({"runs": [{"agents": [s["agent"] for s in run.values()],
+                                         "links": [x for s in run.values() for x in s["links"]],
+                                         "dropped_messages": process.summed(s["dropped"] for s in run.values())}
+                                        for run in runs]})
         return 0
     host_args = [args.scenario, *(x for a in args.set for x in ("--set", a.text))]
     for option in ("mode", "seed"):

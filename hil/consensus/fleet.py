@@ -16,12 +16,15 @@ Every message a sender offers to a link is that link's transmission, counted bef
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Literal, NamedTuple
+
+import numpy as np
 
 from hil.consensus.graph import LeaderFollowerGraph
 from hil.consensus.law import AgentState, ConsensusController, agent_state, virtual_reference
@@ -245,24 +248,8 @@ class Follower:
     def figures(self, leader: Sequence[Vec]) -> tuple[dict, list[dict]]:
         """This follower's figures (an entry of ``agents``) and its in-links' (of ``links``), given
         the leader's path over the run."""
-        run, i, tr = self.run, self.index, self.trace
-        err = [place_error(run, i, x, q0) for x, q0 in zip(tr.x, leader)]
-        _, second = metrics.max_by_half(tr.t, err, run.T)
-        _, iet_mean, iet_max = metrics.iet_stats(tr.events, run.dt)
-        end = run.steps if self.diverged_at is None else self.diverged_at
-        agent = {
-            "id": follower_id(i), "leader_linked": bool(run.graph.B[i]),
-            "neighbours": [follower_id(j) for j in run.graph.neighbours(i)], "events": len(tr.events),
-            "bandwidth_usage_pct": metrics.usage_pct(len(tr.events), run.dt, run.T),
-            "iet_mean": iet_mean, "iet_max": iet_max, "consecutive_events": metrics.consecutive(tr.events),
-            "final_error": place_error(run, i, self.x, run.leader.sample(end * run.dt).q),
-            "max_err_second_half": second, "l2_u": metrics.l2_norm(tr.u), "clamped_commands": tr.clamped,
-            "j_positive_steps": tr.j_positive,
-            "diverged_at_s": None if self.diverged_at is None else self.diverged_at * run.dt,
-        }
-        links = [{"from": sender, "to": follower_id(i), "transmissions": c.offered, "delivered": c.delivered,
-                  "dropped": sum(c.dropped.values())} for sender, c in self.links.items()]
-        return agent, links
+        links = [(sender, c.offered, c.delivered, sum(c.dropped.values())) for sender, c in self.links.items()]
+        return follower_figures(self.run, self.index, self.trace, self.x, self.diverged_at, links, leader)
 
 
 @dataclass
@@ -283,6 +270,46 @@ class FollowerTrace:
         self.u.append(u)
 
 
+@dataclass(frozen=True)
+class FollowerRun:
+    """A finished follower: its index (0-based) and its samples."""
+
+    index: int
+    trace: FollowerTrace
+
+
+def follower_figures(run: FleetRun, i: int, trace: FollowerTrace, x: Sequence[float], diverged_at: int | None,
+                     links: Sequence[tuple[str, int, int, int]], leader: Sequence[Vec]) -> tuple[dict, list[dict]]:
+    """Follower i's figures (an entry of ``agents``) and its in-links' (of ``links``), from its
+    trace, its final state x, the step after which it diverged (None) and its in-links'
+    (sender, transmissions, delivered, dropped), given the leader's path over the run."""
+    err = [place_error(run, i, xk, q0) for xk, q0 in zip(trace.x, leader)]
+    _, second = metrics.max_by_half(trace.t, err, run.T)
+    return agent_figures(run, i, trace.events, second, metrics.l2_norm(trace.u), trace.clamped, trace.j_positive, x,
+                         diverged_at, links)
+
+
+def agent_figures(run: FleetRun, i: int, events: list[int], max_err_second_half: float, l2_u: float, clamped: int,
+                  j_positive: int, x: Sequence[float], diverged_at: int | None,
+                  links: Sequence[tuple[str, int, int, int]]) -> tuple[dict, list[dict]]:
+    """``follower_figures`` from the figures of follower i's trace (its events' steps, its largest
+    error [m] over the run's second half, L2(u) [N m]) and its counts."""
+    _, iet_mean, iet_max = metrics.iet_stats(events, run.dt)
+    end = run.steps if diverged_at is None else diverged_at
+    agent = {
+        "id": follower_id(i), "leader_linked": bool(run.graph.B[i]),
+        "neighbours": [follower_id(j) for j in run.graph.neighbours(i)], "events": len(events),
+        "bandwidth_usage_pct": metrics.usage_pct(len(events), run.dt, run.T),
+        "iet_mean": iet_mean, "iet_max": iet_max, "consecutive_events": metrics.consecutive(events),
+        "final_error": place_error(run, i, x, run.leader.sample(end * run.dt).q),
+        "max_err_second_half": max_err_second_half, "l2_u": l2_u, "clamped_commands": clamped,
+        "j_positive_steps": j_positive,
+        "diverged_at_s": None if diverged_at is None else diverged_at * run.dt,
+    }
+    return agent, [{"from": s, "to": follower_id(i), "transmissions": offered, "delivered": delivered,
+                    "dropped": dropped} for s, offered, delivered, dropped in links]
+
+
 def extrapolated(ref: RefSample, tau: float) -> RefSample:
     """The virtual reference tau [s] ahead, to second order from its rate and acceleration."""
     q = tuple(a + tau * b + 0.5 * tau * tau * c for a, b, c in zip(ref.q, ref.dq, ref.ddq))
@@ -297,16 +324,38 @@ def leader_state(run: FleetRun, k: int) -> AgentState:
 
 @dataclass
 class FleetResult:
-    """A finished fleet run: its figures (the JSON keys), the followers and the leader's path."""
+    """A finished fleet run: its figures (the JSON keys), the leader's path and, built when asked
+    for (the plots), its followers' traces."""
 
     run: FleetRun
     figures: dict
-    followers: list[Follower]
     leader: list[Vec]
+    finished: Callable[[], list[FollowerRun]] = field(repr=False)
+
+    @functools.cached_property
+    def followers(self) -> list[FollowerRun]:
+        return self.finished()
 
 
 def simulate(run: FleetRun) -> FleetResult:
-    """Run the fleet in-process over per-link netem channels, in the lockstep schedule."""
+    """Run the fleet in-process over per-link netem channels, in the lockstep schedule, its
+    followers stepped together (hil.consensus.array)."""
+    from hil.consensus.array import FollowerArray  # built on this module's definitions
+
+    followers = FollowerArray(run, range(run.graph.size))
+    for k in range(run.steps):
+        table = np.concatenate([np.reshape(leader_state(run, k), (9, 1)), followers.states(k)], axis=1)
+        followers.take(k, table)
+        followers.step(k)
+    path = leader_path(run)
+    parts = followers.figures(path)
+    return FleetResult(run, figures(run, [a for a, _ in parts], [x for _, links in parts for x in links]), path,
+                       followers.finished)
+
+
+def simulate_agents(run: FleetRun) -> FleetResult:
+    """``simulate`` with one ``Follower`` object per follower: the per-agent reference the arrays
+    must match (tests/hil/consensus/test_array.py)."""
     followers = [Follower(run, i) for i in range(run.graph.size)]
     for k in range(run.steps):
         states = {LEADER: leader_state(run, k), **{follower_id(i): f.state(k) for i, f in enumerate(followers)}}
@@ -316,8 +365,8 @@ def simulate(run: FleetRun) -> FleetResult:
             f.step(k)
     path = leader_path(run)
     parts = [f.figures(path) for f in followers]
-    return FleetResult(run, figures(run, [a for a, _ in parts], [x for _, links in parts for x in links]),
-                       followers, path)
+    return FleetResult(run, figures(run, [a for a, _ in parts], [x for _, links in parts for x in links]), path,
+                       lambda: [FollowerRun(f.index, f.trace) for f in followers])
 
 
 def leader_path(run: FleetRun) -> list[Vec]:

@@ -1,24 +1,27 @@
 """Fleets over Zenoh: hosts of agents (``hil fleet host``) and the launcher (``hil fleet run``).
 
-Every agent of a fleet ``F`` publishes its state at each step on ``hil/F-<agent>/state``
-(agents: ``leader``, ``f1`` .. ``fN``), a msgpack ``AgentStateMsg`` whose ``run`` field is the
-run's number. A host runs the agents it is given, for every run of the scenario, in the lockstep
-schedule of ``hil.consensus.fleet`` over one Zenoh session: at step k each hosted agent puts its
-state k, then each hosted follower waits for state k of every agent it listens to, passes them
-through its links' netem and steps. Since state k depends only on what came before step k, any
-split of the agents over processes gives the numbers of ``hil sim``. A state that has not come
-after 0.5 s is asked for from its sender's history (``hil/F-<agent>/history``), so that a
-subscription declared late loses nothing. Before each run every host waits for all the run's
-agents' liveliness tokens (``hil/F-<agent>/alive/run<N>``); after it, each follower's figures go
-to ``hil/F-<agent>/telemetry/summary``, and the host keeps answering history queries until every
-agent's ``alive/end<N>`` token has been up. A message's ``run`` is a digest of the run's number
-and configuration: hosts started with different options drop each other's states ("other run",
-counted and logged once) instead of mixing them.
+A host runs the agents it is given (a group: ``leader``, ``f1`` .. ``fN`` of fleet ``F``), for
+every run of the scenario, in the lockstep schedule of ``hil.consensus.fleet`` over one Zenoh
+session, its followers stepped together (``hil.consensus.array``). At step k it puts its agents'
+states k in one msgpack ``AgentStatesMsg`` on ``hil/<group>/states``, the group named by its agents
+(``F-leader+f1..f499``, hil.protocol.keys.fleet_group: under access control a host may put on its
+own group's key only, so a key vouches for the agents whose states it carries). It then waits for
+state k of every agent its followers listen to, passes them through their links' netem and steps.
+Since state k depends only on what came before step k, any split of the agents over processes
+gives the numbers of ``hil sim``. States that have not come after 0.5 s are asked for from the
+other groups' histories (``hil/<group>/history``), so that a subscription declared late loses
+nothing. Before each run every host waits until every agent of the run has been in a group whose
+liveliness token ``hil/<group>/alive/run<N>`` was up; after it, each follower's figures go to
+``hil/F-<agent>/telemetry/summary``, and the host keeps answering history queries until every
+agent's group has had its ``alive/end<N>`` token up (one token per host: with one per agent, a
+host of 500 agents once left with the last 197 of its end tokens never seen by the other host).
+A message's ``run`` is a digest of the run's number and configuration: hosts started with
+different options drop each other's states ("other run", counted and logged once) instead of
+mixing them; a key that names no group of the run's agents is an "unknown sender".
 """
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import logging
 import subprocess
@@ -28,13 +31,14 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numpy as np
 import zenoh
 
-from hil.consensus.fleet import LEADER, FleetRun, Follower, figures, follower_id, leader_path, leader_state
-from hil.consensus.law import AgentState
+from hil.consensus.array import FollowerArray
+from hil.consensus.fleet import LEADER, FleetRun, figures, follower_id, leader_path, leader_state
 from hil.protocol import keys, messages
 from hil.protocol.control import FleetRecord, FollowerSummary, HistoryQuery, pack, unpack
-from hil.protocol.messages import AgentStateMsg
+from hil.protocol.messages import AGENT_STATE_BYTES, AgentStatesMsg
 from hil.transport.zenoh_session import close_session, matched, open_session
 
 log = logging.getLogger("hil.fleet")
@@ -57,29 +61,38 @@ def agent_ids(run: FleetRun) -> list[str]:
     return [LEADER] + [follower_id(i) for i in range(run.graph.size)]
 
 
+def agent_ids_order(agent: str) -> int:
+    """An agent's place in ``agent_ids``."""
+    return 0 if agent == LEADER else int(agent[1:])
+
+
 class Roll:
-    """Every liveliness token of a fleet that has ever been up (a subscriber with history, so a
-    token seen once counts even if its agent has left since)."""
+    """Every liveliness token of a fleet that has ever been up, by tag and agent (a subscriber with
+    history, so a token seen once counts even if its host has left since). A host declares one
+    token per tag for its group, ``hil/<group>/alive/<tag>``, which stands for each of its agents."""
 
     def __init__(self, session: zenoh.Session, fleet: str):
-        self._seen: set[str] = set()
+        self.fleet = fleet
+        self._seen: dict[str, set[str]] = {}  # tag -> the agents whose group's token it has had
         self._cond = threading.Condition()
         self._sub = session.liveliness().declare_subscriber(keys.alive(keys.fleet_agents(fleet), "*"), self._on_token,
                                                            history=True)
 
     def _on_token(self, sample: zenoh.Sample) -> None:
-        if sample.kind == zenoh.SampleKind.PUT:
+        parts = str(sample.key_expr).split("/")
+        agents = keys.group_agents(self.fleet, parts[1]) if len(parts) == 4 else None
+        if sample.kind == zenoh.SampleKind.PUT and agents:
             with self._cond:
-                self._seen.add(str(sample.key_expr))
+                self._seen.setdefault(parts[3], set()).update(agents)
                 self._cond.notify_all()
 
-    def wait(self, fleet: str, agents: list[str], tag: str, timeout: float) -> None:
-        """Until every agent has had its token ``alive/<tag>`` up; FleetFailed after ``timeout`` [s]."""
-        wanted = {keys.alive(f"{fleet}-{a}", tag) for a in agents}
+    def wait(self, agents: list[str], tag: str, timeout: float) -> None:
+        """Until every agent's group has had its token ``alive/<tag>`` up; FleetFailed after ``timeout`` [s]."""
+        wanted = set(agents)
         with self._cond:
-            if not self._cond.wait_for(lambda: wanted <= self._seen, timeout=timeout):
-                missing = sorted(w.split("/")[1] for w in wanted - self._seen)
-                raise FleetFailed(f"fleet {fleet!r}: no {tag!r} from {', '.join(missing)} in {timeout:g} s")
+            if not self._cond.wait_for(lambda: wanted <= self._seen.get(tag, set()), timeout=timeout):
+                missing = sorted(wanted - self._seen.get(tag, set()), key=agent_ids_order)
+                raise FleetFailed(f"fleet {self.fleet!r}: no {tag!r} from {', '.join(missing)} in {timeout:g} s")
 
     def undeclare(self) -> None:
         self._sub.undeclare()
@@ -87,7 +100,8 @@ class Roll:
 
 @dataclass
 class Host:
-    """The agents ``agents`` of one fleet run, hosted over ``session``.
+    """The agents ``agents`` of one fleet run, hosted over ``session``: their followers stepped
+    together (hil.consensus.array), their states at each step in one message.
 
     Parameters
     ----------
@@ -111,104 +125,142 @@ class Host:
 
     def __post_init__(self) -> None:
         self._tag = run_tag(self.run, self.number)
-        ids = {follower_id(i): i for i in range(self.run.graph.size)}
-        self.followers = {a: Follower(self.run, ids[a]) for a in self.agents if a != LEADER}
-        self._sent: dict[str, list[AgentState]] = {a: [] for a in self.agents}
-        self._inbox: dict[str, dict[int, AgentState]] = {}
+        self.group = keys.fleet_group(self.fleet, self.agents)
+        self.agents = keys.group_agents(self.fleet, self.group) or []  # in the group's (the message's) order
+        self._column = {a: n for n, a in enumerate(agent_ids(self.run))}  # in a step's table of states
+        indices = [self._column[a] - 1 for a in self.agents if a != LEADER]
+        self.followers = FollowerArray(self.run, indices) if indices else None
+        self._needed = (self.followers.senders() if self.followers else set()) - set(self.agents)
+        self._tables: dict[int, np.ndarray] = {}  # step -> the states of the other hosts' agents received
+        self._got: dict[int, set[str]] = {}  # step -> whose states are in its table
+        self._senders: dict[str, tuple[int, list[int], list[int], set[str]] | None] = {}  # by key: see _sender
+        self._sent: list[bytes] = []  # this group's message of every step so far (its history)
+        self._taken = 0  # the steps whose tables the followers have taken
         self._cond = threading.Condition()
-        self._declared: list[zenoh.Subscriber[None] | zenoh.Publisher | zenoh.Queryable[None]] = []
-        for sender in sorted({s for f in self.followers.values() for s in f.links}):
-            self._inbox[sender] = {}
-            self._declared.append(self.session.declare_subscriber(keys.state(self._robot(sender)),
-                                                                  self._states_of(sender)))
-        # BLOCK: a state must never be lost at the Zenoh level (the leader puts a whole run at once;
+        # BLOCK: a state must never be lost at the Zenoh level (a leader puts a whole run at once;
         # with DROP a flood loses messages, docs/zenoh notes); only netem loses states
-        self._publishers = {a: self.session.declare_publisher(keys.state(self._robot(a)),
-                                                              congestion_control=zenoh.CongestionControl.BLOCK)
-                            for a in self.agents}
-        self._declared += list(self._publishers.values())
-        for a in self.agents:
-            self._declared.append(self.session.declare_queryable(keys.history(self._robot(a)),
-                                                                 functools.partial(self._answer, a)))
-        # the run's tokens stay up until the host leaves: a fast agent that has passed the barrier
-        # must still be seen there by the slower ones (``tokens``, undeclared with the session)
-        self.tokens = [self.session.liveliness().declare_token(self._alive(a)) for a in self.agents]
+        self._publisher = self.session.declare_publisher(keys.states(self.group),
+                                                         congestion_control=zenoh.CongestionControl.BLOCK)
+        self._declared: list = [
+            self._publisher,
+            self.session.declare_subscriber(keys.states(keys.fleet_agents(self.fleet)),
+                                            lambda s: self._on_states(str(s.key_expr), s.payload.to_bytes())),
+            self.session.declare_queryable(keys.history(self.group), self._answer)]
+        # the run's token stays up until the host leaves: a fast host that has passed the barrier
+        # must still be seen there by the slower ones (``token``, undeclared with the session)
+        self.token = self.session.liveliness().declare_token(keys.alive(self.group, f"run{self.number}"))
 
     def _robot(self, agent: str) -> str:
         return f"{self.fleet}-{agent}"
 
-    def _alive(self, agent: str) -> str:
-        return keys.alive(self._robot(agent), f"run{self.number}")
+    def _sender(self, group: str) -> tuple[int, list[int], list[int], set[str]] | None:
+        """What a group's message carries: (its number of agents, the positions in it of the agents
+        this host needs, their columns in the table, their ids); None if ``group`` names no group of
+        this run's agents."""
+        if group not in self._senders:
+            if len(self._senders) > 4096:  # groups from elsewhere: do not keep them all
+                self._senders.clear()
+            agents = keys.group_agents(self.fleet, group)
+            if agents is None or not set(agents) <= self._column.keys():
+                self._senders[group] = None
+            else:
+                wanted = [(n, a) for n, a in enumerate(agents) if a in self._needed]
+                self._senders[group] = (len(agents), [n for n, _ in wanted], [self._column[a] for _, a in wanted],
+                                        {a for _, a in wanted})
+        return self._senders[group]
 
-    def _states_of(self, sender: str) -> Callable[[zenoh.Sample], None]:
-        """The callback of the subscriber to ``sender``'s states."""
-        return lambda sample: self._on_state(sender, sample.payload.to_bytes())
+    def _drop(self, reason: str, key: str) -> None:
+        if reason not in self.dropped:
+            log.warning("fleet %s run %d: dropping states on %s (%s); counted", self.fleet, self.number, key, reason)
+        self.dropped[reason] = self.dropped.get(reason, 0) + 1
 
-    def _on_state(self, sender: str, data: bytes) -> None:
-        msg, reason = messages.decode(data, AgentStateMsg, self._tag)
-        if msg is None:
-            if reason not in self.dropped:
-                log.warning("fleet %s run %d: dropping a state from %s (%s); counted", self.fleet, self.number,
-                            sender, reason)
-            self.dropped[reason] = self.dropped.get(reason, 0) + 1
+    def _on_states(self, key: str, data: bytes) -> None:
+        """A group's states, on ``hil/<group>/states`` or, answering a query, ``.../history`` (this
+        host's own come back too: left out)."""
+        group = key.split("/")[1] if key.count("/") == 2 else ""
+        if group == self.group:
             return
+        sender = self._sender(group)
+        if sender is None:
+            return self._drop("unknown sender", key)
+        msg, reason = messages.decode(data, AgentStatesMsg, self._tag)
+        if msg is None:
+            return self._drop(reason, key)
+        size, positions, columns, names = sender
+        if len(msg.states) != size * AGENT_STATE_BYTES:
+            return self._drop("misshapen field", key)
+        if not positions:
+            return
+        states = np.frombuffer(msg.states, "<f8").reshape(size, 9)[positions].T
         with self._cond:
-            self._inbox[sender][msg.seq] = AgentState(msg.q, msg.dq, msg.ddq)
-            self._cond.notify_all()
+            if msg.seq >= self._taken:  # not a step already taken
+                table = self._tables.setdefault(msg.seq, np.zeros((9, self.run.graph.size + 1)))
+                table[:, columns] = states
+                self._got.setdefault(msg.seq, set()).update(names)
+                self._cond.notify_all()
 
-    def _answer(self, agent: str, query: zenoh.Query) -> None:
+    def _answer(self, query: zenoh.Query) -> None:
         request, _ = unpack(query.payload.to_bytes() if query.payload else None, HistoryQuery)
-        if request is not None and request.k < len(self._sent[agent]):  # a malformed query gets no answer
-            state = self._sent[agent][request.k]
-            query.reply(query.key_expr, messages.encode(AgentStateMsg(request.k, *state), self._tag))
+        if request is not None and request.k < len(self._sent):  # a malformed query gets no answer
+            query.reply(keys.history(self.group), self._sent[request.k])
 
-    def _publish(self, agent: str, k: int, state: AgentState) -> None:
-        self._sent[agent].append(state)
-        self._publishers[agent].put(messages.encode(AgentStateMsg(k, *state), self._tag))
+    def _publish(self, k: int, states: np.ndarray) -> None:
+        """This group's states at k, ``(9, agents)`` in the group's order."""
+        payload = messages.encode(AgentStatesMsg(k, states.T.astype("<f8").tobytes()), self._tag)
+        self._sent.append(payload)
+        self._publisher.put(payload)
 
-    def _await(self, sender: str, k: int) -> AgentState:
-        """State k of ``sender``, asking its history when it is late; FleetFailed after the timeout."""
+    def _await(self, k: int) -> np.ndarray:
+        """The table of step k with every needed agent's state, asking the other hosts' histories
+        when one is late; FleetFailed after the timeout."""
         deadline = time.monotonic() + self.timeout
         while True:
             with self._cond:
-                self._cond.wait_for(lambda: k in self._inbox[sender], timeout=ASK_AFTER)
-                if k in self._inbox[sender]:
-                    return self._inbox[sender][k]
+                self._cond.wait_for(lambda: self._needed <= self._got.get(k, set()), timeout=ASK_AFTER)
+                if self._needed <= self._got.get(k, set()):
+                    self._got.pop(k, None)
+                    self._taken = k + 1
+                    table = self._tables.pop(k, None)
+                    return np.zeros((9, self.run.graph.size + 1)) if table is None else table
+                missing = sorted(self._needed - self._got.get(k, set()))
             if time.monotonic() > deadline:
-                raise FleetFailed(f"fleet {self.fleet!r} run {self.number}: no state {k} from {sender} "
+                raise FleetFailed(f"fleet {self.fleet!r} run {self.number}: no state {k} from {', '.join(missing)} "
                                   f"in {self.timeout:g} s")
-            for reply in self.session.get(keys.history(self._robot(sender)), payload=pack(HistoryQuery(k=k)),
-                                          timeout=ASK_AFTER):
+            for reply in self.session.get(keys.history(keys.fleet_agents(self.fleet)),
+                                          payload=pack(HistoryQuery(k=k)), timeout=ASK_AFTER):
                 if reply.ok is not None:
-                    self._on_state(sender, reply.ok.payload.to_bytes())
+                    self._on_states(str(reply.ok.key_expr), reply.ok.payload.to_bytes())
+
+    def _states(self, k: int) -> np.ndarray:
+        """This group's states at k, ``(9, agents)``: the leader's (if hosted), then the followers'."""
+        parts = [np.reshape(leader_state(self.run, k), (9, 1))] if self.agents[0] == LEADER else []
+        if self.followers:
+            parts.append(self.followers.states(k))
+        return np.concatenate(parts, axis=1)
 
     def run_all(self) -> dict[str, dict]:
         """Run every step; each hosted follower's summary (its figures and its in-links')."""
-        self.roll.wait(self.fleet, agent_ids(self.run), f"run{self.number}", self.timeout)
+        self.roll.wait(agent_ids(self.run), f"run{self.number}", self.timeout)
+        own = [self._column[a] for a in self.agents]
         for k in range(self.run.steps):
-            for a in self.agents:
-                self._publish(a, k, leader_state(self.run, k) if a == LEADER else self.followers[a].state(k))
-            for f in self.followers.values():
-                f.take(k, {s: self._await(s, k) for s in f.links})
-            for f in self.followers.values():
-                f.step(k)
-            with self._cond:  # every hosted follower has taken state k
-                for inbox in self._inbox.values():
-                    inbox.pop(k, None)
-        path = leader_path(self.run)
+            states = self._states(k)
+            self._publish(k, states)
+            if self.followers:
+                table = self._await(k)
+                table[:, own] = states
+                self.followers.take(k, table)
+                self.followers.step(k)
         out = {}
-        for n, (a, f) in enumerate(self.followers.items()):
-            agent, links = f.figures(path)
-            summary = FollowerSummary(fleet=self.fleet, run=self.number, agent=agent, links=links,
-                                      dropped=dict(self.dropped) if n == 0 else {})  # the host's drops, once
-            out[a] = summary.model_dump()
-            self.session.put(keys.summary(self._robot(a)), pack(summary))
+        if self.followers:
+            for n, (agent, links) in enumerate(self.followers.figures(leader_path(self.run))):
+                summary = FollowerSummary(fleet=self.fleet, run=self.number, agent=agent, links=links,
+                                          dropped=dict(self.dropped) if n == 0 else {})  # the host's drops, once
+                out[agent["id"]] = summary.model_dump()
+                self.session.put(keys.summary(self._robot(agent["id"])), pack(summary))
         # every agent's history stays answerable until every host is through the run
-        end = [self.session.liveliness().declare_token(keys.alive(self._robot(a), f"end{self.number}"))
-               for a in self.agents]
-        self.roll.wait(self.fleet, agent_ids(self.run), f"end{self.number}", self.timeout)
-        for token in end:
-            token.undeclare()
+        end = self.session.liveliness().declare_token(keys.alive(self.group, f"end{self.number}"))
+        self.roll.wait(agent_ids(self.run), f"end{self.number}", self.timeout)
+        end.undeclare()
         return out
 
     def close(self) -> None:
@@ -216,29 +268,33 @@ class Host:
             d.undeclare()
 
 
-def host(conf: zenoh.Config, fleet: str, runs: list[FleetRun], agents: list[str], timeout: float) -> None:
-    """``hil fleet host``: run ``agents`` through every run. Raises FleetFailed, or
-    SessionUnavailable if the session cannot be opened."""
+def host(conf: zenoh.Config, fleet: str, runs: list[FleetRun], agents: list[str], timeout: float) -> list[dict]:
+    """``hil fleet host``: run ``agents`` through every run; each run's summaries of the hosted
+    followers (by id, in follower order). Raises FleetFailed, or SessionUnavailable if the session
+    cannot be opened."""
     session = open_session(conf, timeout)
     roll = Roll(session, fleet)
+    out = []
     try:
         for number, run in enumerate(runs):
             h = Host(session, fleet, run, number, agents, roll, timeout)
             try:
-                h.run_all()
+                out.append(h.run_all())
             finally:
                 h.close()
     finally:
         roll.undeclare()
         close_session(session)
+    return out
 
 
 def split(ids: list[str], processes: int | None) -> list[list[str]]:
-    """The agents per process: one each (``processes`` None), or dealt round-robin into that many."""
+    """The agents per process: one each (``processes`` None), or that many runs of consecutive
+    agents, as equal as they can be (a host's group is then named by a range, keys.fleet_group)."""
     if processes is None:
         return [[a] for a in ids]
     n = max(1, min(processes, len(ids)))
-    return [ids[i::n] for i in range(n)]
+    return [ids[len(ids) * i // n:len(ids) * (i + 1) // n] for i in range(n)]
 
 
 def launch(conf: zenoh.Config, endpoint: str, fleet: str, runs: list[FleetRun], host_args: list[str],

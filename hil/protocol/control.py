@@ -15,7 +15,7 @@ malformed request is refused with its reason and a malformed answer is dropped.
 | ``telemetry/figures`` | ``RunFigures`` (controller agent) | |
 | ``telemetry/trace`` | ``TraceBatch`` (robot agent, during a run) | |
 | ``telemetry/descriptor`` | ``RunDescribed`` (controller agent, as a run or a version starts) | |
-| ``history`` (fleets) | ``HistoryQuery`` | the state (hil.protocol.messages.AgentStateMsg) |
+| ``history`` (fleets) | ``HistoryQuery`` | the group's states (hil.protocol.messages.AgentStatesMsg) |
 | ``telemetry/fleet`` (fleets) | ``FleetRecord`` (the launcher) | |
 """  # noqa: E501  (a table's rows)
 
@@ -260,7 +260,7 @@ class FleetRecord(Message):
 
 
 class HistoryQuery(Message):
-    """A fleet host to another: state ``k`` of one of its agents (a late subscriber's recovery)."""
+    """A fleet host to the others: their agents' states of step ``k`` (a late subscriber's recovery)."""
 
     k: Integer = Field(ge=0)
 

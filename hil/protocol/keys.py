@@ -80,6 +80,55 @@ def fleet_agents(fleet: str) -> str:
     return f"{fleet}-$*"
 
 
+def states(group: str) -> str:
+    """A fleet host's agents' states at each step (``AgentStatesMsg``), ``group`` from ``fleet_group``."""
+    return f"hil/{group}/states"
+
+
+def fleet_group(fleet: str, agents: list[str]) -> str:
+    """The id of a group of fleet ``fleet``'s agents (those one host runs), as a key chunk that
+    names them: ``<fleet>-`` and, joined by ``+``, ``leader`` and runs of followers ``fA..fB`` or
+    ``fA``, in fleet order (``F-leader+f1..f499``). Access control grants a host this chunk's keys,
+    so the key itself says which agents' states a message may carry."""
+    numbers = sorted(int(a[1:]) for a in agents if a != LEADER_ID)
+    parts = [LEADER_ID] if LEADER_ID in agents else []
+    start = None
+    for i, nxt in zip(numbers, [*numbers[1:], None]):
+        start = i if start is None else start
+        if nxt != i + 1:
+            parts.append(f"f{start}" if start == i else f"f{start}..f{i}")
+            start = None
+    return f"{fleet}-{'+'.join(parts)}"
+
+
+def group_agents(fleet: str, group: str) -> list[str] | None:
+    """The agents ``fleet_group`` named ``group``, in its order; None if it names none of ``fleet``'s."""
+    prefix = f"{fleet}-"
+    if not group.startswith(prefix) or len(group) == len(prefix):
+        return None
+    parts = group[len(prefix):].split("+")
+    out: list[str] = [LEADER_ID] if parts[0] == LEADER_ID else []
+    last = 0  # the highest follower named so far
+    for part in parts[len(out):]:
+        first, dots, end = part.partition("..")
+        a, b = _follower_number(first), _follower_number(end if dots else first)
+        if a is None or b is None or not last < a <= b:
+            return None
+        out += [f"f{i}" for i in range(a, b + 1)]
+        last = b
+    return out
+
+
+def _follower_number(agent: str) -> int | None:
+    """N of follower id ``fN`` (N >= 1, no leading zero), else None."""
+    digits = agent[1:]
+    ok = agent[:1] == "f" and digits.isdigit() and digits.isascii() and digits[0] != "0"
+    return int(digits) if ok else None
+
+
+LEADER_ID = "leader"
+
+
 def valid_id(robot: str) -> bool:
     """A robot id is one key chunk: letters, digits, '-' and '_'."""
     return bool(robot) and all(c.isalnum() or c in "-_" for c in robot)

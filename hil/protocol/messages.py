@@ -12,6 +12,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 import msgpack
+import numpy as np
 
 SCHEMA_VERSION = 1
 
@@ -90,21 +91,24 @@ class HeartbeatMsg:
 
 
 @dataclass(frozen=True, slots=True)
-class AgentStateMsg:
-    """A fleet agent's state at step ``seq``, sent to the followers that listen to it (chapter 6):
-    q = (x [m], y [m], theta [rad]), its rate dq [m/s, m/s, rad/s] and acceleration ddq
-    [m/s^2, m/s^2, rad/s^2] (hil.consensus.law.AgentState)."""
+class AgentStatesMsg:
+    """The states at step ``seq`` of a group of fleet agents, those one host runs (chapter 6), sent
+    to the followers that listen to them: for each agent in the group's order (the key names the
+    group, hil.protocol.keys.fleet_group), 9 little-endian float64: q = (x [m], y [m], theta [rad]),
+    its rate q-dot [m/s, m/s, rad/s] and acceleration q-ddot [m/s^2, m/s^2, rad/s^2]
+    (hil.consensus.law.AgentState)."""
 
     seq: int
-    q: Vec
-    dq: Vec
-    ddq: Vec
+    states: bytes
     version: int = SCHEMA_VERSION
 
 
-Message = StateMsg | CommandMsg | TickMsg | HeartbeatMsg | AgentStateMsg
+AGENT_STATE_BYTES = 9 * 8  # one agent's state in AgentStatesMsg.states
+
+
+Message = StateMsg | CommandMsg | TickMsg | HeartbeatMsg | AgentStatesMsg
 WIRE_TYPES = {StateMsg: "state", CommandMsg: "cmd", TickMsg: "tick", HeartbeatMsg: "heartbeat",
-              AgentStateMsg: "agent-state"}
+              AgentStatesMsg: "agent-states"}
 CONTENT_REASONS = frozenset({"missing or extra field", "sequence number", "misshapen field", "non-finite number"})
 
 
@@ -201,9 +205,10 @@ def problem(msg, kind: type[Message]) -> str | None:
         return None if _whole(msg.sent, 0) else "misshapen field"
     if isinstance(msg, HeartbeatMsg):
         return None
-    if isinstance(msg, AgentStateMsg):
-        counter, vectors = 0, ((msg.q, 3), (msg.dq, 3), (msg.ddq, 3))
-    elif not _whole(msg.cfg, 1):
+    if isinstance(msg, AgentStatesMsg):
+        return _agent_states_problem(msg.states)
+    vectors: tuple[tuple[Vec, int], ...]
+    if not _whole(msg.cfg, 1):
         return "misshapen field"
     elif isinstance(msg, StateMsg):
         counter, vectors = msg.cmd_seq, (((msg.t, msg.hold), 2), (msg.q, 3), (msg.nu, 2))
@@ -213,6 +218,13 @@ def problem(msg, kind: type[Message]) -> str | None:
     if not _whole(counter, -1) or values is None or not _reals(values):
         return "misshapen field"
     return None if all(map(math.isfinite, values)) else "non-finite number"
+
+
+def _agent_states_problem(states: object) -> str | None:
+    """Why AgentStatesMsg.states is not whole agents' finite states, or None."""
+    if not isinstance(states, bytes) or not states or len(states) % AGENT_STATE_BYTES:
+        return "misshapen field"
+    return None if np.isfinite(np.frombuffer(states, "<f8")).all() else "non-finite number"
 
 
 def rejection(msg, kind: type[Message], last_seq: int | None) -> str | None:

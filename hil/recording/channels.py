@@ -53,7 +53,7 @@ RAW: dict[str, tuple[str, Any]] = {
 }
 # a fleet's keys (``hil/<fleet>-<agent>/...`` and ``hil/<fleet>/telemetry/fleet``)
 FLEET: dict[str, tuple[str, Any]] = {
-    "state": ("hil.AgentStateMsg", messages.AgentStateMsg),
+    "states": ("hil.AgentStatesMsg", messages.AgentStatesMsg),
     "telemetry/summary": ("hil.FollowerSummary", FollowerSummary),
     "telemetry/fleet": ("hil.FleetRecord", FleetRecord),
 }

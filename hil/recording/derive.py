@@ -15,10 +15,12 @@ from dataclasses import dataclass
 from typing import TypeGuard
 
 import msgpack
+import numpy as np
 from foxglove import messages as fox
 
 from hil.control.backstepping import wrap
 from hil.control.metrics import usage_pct
+from hil.protocol import keys, messages
 from hil.protocol.control import FleetRecord, RunDescribed, TraceBatch, unpack
 from hil.recording.channels import derived_topic, kind
 
@@ -124,8 +126,9 @@ class Derivation:
 
 
 class FleetDerivation:
-    """Raw messages of fleet ``fleet`` in, each agent's pose (``/<fleet>-<agent>/pose``) out: state
-    k of a run at the run's epoch + k dt, the epoch being when the launcher's ``FleetRecord`` came in
+    """Raw messages of fleet ``fleet`` in, each agent's pose (``/<fleet>-<agent>/pose``) out, from
+    its host's states (``AgentStatesMsg``):
+    state k of a run at the run's epoch + k dt, the epoch being when the launcher's ``FleetRecord`` came in
     (each run after the previous one's end)."""
 
     def __init__(self, fleet: str):
@@ -151,10 +154,15 @@ class FleetDerivation:
                     epoch += round(steps * dt * 1e9)
             return []
         body = unpacked_map(record.payload) or {}
-        at, q = self._time(body), body.get("q")
-        if what != "state" or at is None or not (isinstance(q, list) and len(q) == 3 and all(map(_finite, q))):
-            return []
-        return [(f"/{record.key.split('/')[1]}/pose", _pose(_stamp(at), q), at)]
+        at, states = self._time(body), body.get("states")
+        agents = keys.group_agents(self.fleet, record.key.split("/")[1]) if what == "states" else None
+        if at is None or agents is None or not isinstance(states, bytes) or messages.problem(
+                messages.AgentStatesMsg(0, states), messages.AgentStatesMsg) or (
+                len(states) != len(agents) * messages.AGENT_STATE_BYTES):
+            return []  # garbled, or states of agents the key does not name
+        poses = np.frombuffer(states, "<f8").reshape(len(agents), 9)[:, :3].tolist()
+        stamp = _stamp(at)
+        return [(f"/{self.fleet}-{a}/pose", _pose(stamp, q), at) for a, q in zip(agents, poses)]
 
 
 def _clock_of(runs: dict[int, RunClock], body: dict) -> RunClock | None:

@@ -154,7 +154,7 @@ class Tap:
         self._thread = threading.Thread(target=self._drain, name="hil-record", daemon=True)
         self._thread.start()
         agents = keys.fleet_agents(name)
-        wanted = ([keys.state(agents), keys.summary(agents), keys.fleet_record(name)] if fleet
+        wanted = ([keys.states(agents), keys.summary(agents), keys.fleet_record(name)] if fleet
                   else [f"hil/{name}/{kind}" for kind in channels.RAW])
         self._subscribers = [session.declare_subscriber(key, self._arrive) for key in wanted]
 

@@ -62,6 +62,9 @@ CAPABILITIES: dict[str, tuple[tuple[tuple[str, ...], str], ...]] = {
     "serve": ((("declare_queryable", "reply"), "ingress"), (("query",), "egress")),
     "token": ((("liveliness_token",), "ingress"),),
     "watch": ((("declare_liveliness_subscriber", "liveliness_query"), "ingress"), (("liveliness_token",), "egress")),
+    # the remote may be told of the subscribers (measured, zenoh 1.10: without it, the puts of a client
+    # that has a subscriber of its own matching them never reached the other clients of its router)
+    "heard": ((("declare_subscriber",), "egress"),),
 }
 
 R = "{R}"  # the robot id in POLICY_TABLE's templates
@@ -100,17 +103,21 @@ POLICY_TABLE: tuple[tuple[str, str, str], ...] = (
     (OBSERVER, "subscribe", f"hil/{R}/**"),
     (OBSERVER, "watch", keys.alive("*", "**")),
 )
-A, F = "{A}", "{F}"  # a fleet agent's id and its fleet's in the FLEET tables
+A, F, G = "{A}", "{F}", "{G}"  # a fleet agent's id, its fleet's and a host's group's in the FLEET tables
 # (capability, key expression): what a fleet host may do for each agent A that it runs ...
 FLEET_OWN: tuple[tuple[str, str], ...] = (
-    ("put", keys.state(A)),
-    ("serve", keys.history(A)),
-    ("token", keys.alive(A, "*")),
     ("put", keys.summary(A)),
+)
+# ... for the group G of its agents (keys.fleet_group: the key names the agents whose states it carries) ...
+FLEET_GROUP: tuple[tuple[str, str], ...] = (
+    ("put", keys.states(G)),
+    ("serve", keys.history(G)),
+    ("token", keys.alive(G, "*")),
 )
 # ... and what it may read of every agent of its fleet F (its neighbours' states and histories)
 FLEET_READ: tuple[tuple[str, str], ...] = (
-    ("subscribe", keys.state(keys.fleet_agents(F))),
+    ("subscribe", keys.states(keys.fleet_agents(F))),
+    ("heard", keys.states(keys.fleet_agents(F))),  # its own subscriber matches its own puts
     ("query", keys.history(keys.fleet_agents(F))),
     ("watch", keys.alive(keys.fleet_agents(F), "*")),
 )
@@ -400,7 +407,8 @@ def rules_table(ids: Iterable[str], fleet_hosts: Iterable[Sequence[str]] = ()) -
     sent (``egress``) those messages on keys that the key expression includes. The rows of
     ``POLICY_TABLE`` come once per robot id (a wildcard row once); each fleet host (the agent ids
     it runs, ``<fleet>-<agent>``) holds the certificate of its first agent, ``robot-<agent>``, and
-    gets the rows of ``FLEET_OWN`` for each of its agents and of ``FLEET_READ`` for its fleet.
+    gets the rows of ``FLEET_OWN`` for each of its agents, of ``FLEET_GROUP`` for their group and of
+    ``FLEET_READ`` for its fleet.
     """
     ids = _checked_ids(ids)
     rows: list[tuple[str, tuple[str, ...], str, str]] = []
@@ -419,6 +427,9 @@ def rules_table(ids: Iterable[str], fleet_hosts: Iterable[Sequence[str]] = ()) -
         for a in agents:
             for capability, key in FLEET_OWN:
                 add(role, capability, key.replace(A, a))
+        group = keys.fleet_group(fleet, [a[len(fleet) + 1:] for a in agents])
+        for capability, key in FLEET_GROUP:
+            add(role, capability, key.replace(G, group))
         for capability, key in FLEET_READ:
             add(role, capability, key.replace(F, fleet))
     return rows

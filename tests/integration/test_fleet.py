@@ -4,6 +4,7 @@ figures of hil sim; so do they under 10 % loss on every link; a malformed state 
 import json
 
 import msgpack
+import numpy as np
 import pytest
 import zenoh
 
@@ -11,7 +12,7 @@ from hil import scenarios
 from hil.cli.common import free_port
 from hil.consensus import process
 from hil.protocol import keys
-from hil.protocol.messages import AgentStateMsg, encode
+from hil.protocol.messages import AgentStatesMsg, encode
 from tests.integration.conftest import hil
 from tests.waiting import until
 
@@ -62,18 +63,25 @@ def _short_run():
     return scenarios.load("ch6-consensus", [("T", 0.1)]).runs[0]
 
 
-def test_a_malformed_state_is_dropped_and_counted_and_never_reaches_a_follower(session):
+def _batch(*states):
+    """Agents' states (q, dq, ddq of 9 floats each) as AgentStatesMsg.states."""
+    return np.array(states, dtype="<f8").tobytes()
+
+
+def test_a_malformed_or_foreign_message_is_dropped_and_counted_and_never_reaches_a_follower(session):
     run = _short_run()
     host = process.Host(session, "t", run, 0, ["f1"], process.Roll(session, "t"))
-    key, tag = keys.state("t-leader"), process.run_tag(run, 0)
-    for junk in (b"\xc1", msgpack.packb({"v": 1, "type": "agent-state", "run": tag, "seq": 0}),
-                 encode(AgentStateMsg(0, (0.0, 0.0, float("nan")), (0.0,) * 3, (0.0,) * 3), tag),
-                 encode(AgentStateMsg(0, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3), process.run_tag(run, 1))):
-        session.put(key, junk)
-    until(lambda: sum(host.dropped.values()) >= 4, 10, "the four drops")
+    key, tag, zero = keys.states("t-leader"), process.run_tag(run, 0), [0.0] * 9
+    for where, junk in ((key, b"\xc1"), (key, msgpack.packb({"v": 1, "type": "agent-states", "run": tag, "seq": 0})),
+                        (key, encode(AgentStatesMsg(0, _batch([0.0, 0.0, float("nan"), *zero[3:]])), tag)),
+                        (key, encode(AgentStatesMsg(0, _batch(zero)), process.run_tag(run, 1))),
+                        (key, encode(AgentStatesMsg(0, _batch(zero, zero)), tag)),  # two states for one agent
+                        (keys.states("t-f1..f9"), encode(AgentStatesMsg(0, _batch(*[zero] * 9)), tag))):  # not in t
+        session.put(where, junk)
+    until(lambda: sum(host.dropped.values()) >= 6, 10, "the six drops")
     assert host.dropped == {"not msgpack": 1, "missing or extra field": 1, "non-finite number": 1,
-                            "other run": 1}
-    assert host._inbox == {"leader": {}}  # nothing reached f1
+                            "other run": 1, "misshapen field": 1, "unknown sender": 1}
+    assert host._tables == {}  # nothing reached f1
     host.close()
 
 
@@ -82,9 +90,10 @@ def test_a_state_published_before_its_listener_subscribed_is_fetched_from_the_hi
     roll = process.Roll(session, "h")
     leader = process.Host(session, "h", run, 0, ["leader"], roll)
     for k in range(3):  # nobody listens yet: these puts reach no one
-        leader._publish("leader", k, process.leader_state(run, k))
+        leader._publish(k, leader._states(k))
     follower = process.Host(session, "h", run, 0, ["f1"], roll)
-    assert follower._inbox["leader"] == {}
-    assert follower._await("leader", 2) == process.leader_state(run, 2)  # asked for, after 0.5 s
+    assert follower._tables == {}
+    table = follower._await(2)  # asked for, after 0.5 s
+    assert tuple(table[:, 0]) == tuple(np.reshape(process.leader_state(run, 2), 9))
     follower.close()
     leader.close()

@@ -115,3 +115,29 @@ def test_cutting_the_link_stops_the_robot_within_the_lease(hosts, stop_all, tmp_
     stopped = [e for e in epochs(log, "zero velocity commanded") if e > cut]
     assert stopped and stopped[0] - cut <= lease + 0.5, (stopped, cut, log[-2000:])
     print(f"veth cut -> zero velocity in {stopped[0] - cut:.3f} s (lease {lease:g} s)")
+
+
+@pytest.mark.long
+def test_a_fleet_split_over_two_hosts_through_a_router_gives_the_simulator_figures(hosts, stop_all):
+    """Host a runs a hil router and the leader with followers 1-3, host b followers 4-6; each host
+    puts its agents' states in one message per step, through the router (issue 19)."""
+    run = ["ch6-formation", "--mode", "ca", "--set", "T=6", "--set", 'netem="loss 10%"', "--seed", "2"]
+    router = hosts.start(hosts.a, "router", "--listen", f"tcp/{hosts.addr_a}:{PORT}", "--insecure", *NO_SHM)
+    stop_all.append(router)
+    client = ["--zenoh-mode", "client", "--connect", f"tcp/{hosts.addr_a}:{PORT}", "--json", *NO_SHM]
+    groups = [(hosts.a, "leader,f1,f2,f3"), (hosts.b, "f4,f5,f6")]
+    procs = [hosts.start(ns, "fleet", "host", *run, "--fleet", "F", "--agents", agents, "--timeout", "60", *client)
+             for ns, agents in groups]
+    stop_all.extend(procs)
+    outputs = []
+    for p in procs:
+        out, err = p.communicate(timeout=240)
+        assert p.returncode == 0, err[-3000:]
+        outputs.append(json.loads(out)["runs"])
+    sim = subprocess.run([*HIL, "sim", *run, "--json"], capture_output=True, text=True, timeout=240, check=True)
+    for n, expected in enumerate(json.loads(sim.stdout)["runs"]):
+        parts = [host[n] for host in outputs]
+        assert [a for p in parts for a in p["agents"]] == expected["agents"]
+        assert [x for p in parts for x in p["links"]] == expected["links"]
+        assert all(p["dropped_messages"] == {} for p in parts)
+        assert sum(link["dropped"] for link in expected["links"]) > 0  # netem's drops, counted at the receiver

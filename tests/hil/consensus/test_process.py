@@ -5,14 +5,28 @@ import dataclasses
 
 from hil import scenarios
 from hil.consensus import process
+from hil.protocol import keys
 
 
-def test_agents_are_one_per_process_or_dealt_round_robin():
+def test_agents_are_one_per_process_or_dealt_in_runs_of_consecutive_agents():
     ids = ["leader", "f1", "f2", "f3", "f4"]
     assert process.split(ids, None) == [[a] for a in ids]
-    assert process.split(ids, 2) == [["leader", "f2", "f4"], ["f1", "f3"]]
+    assert process.split(ids, 2) == [["leader", "f1"], ["f2", "f3", "f4"]]
     assert process.split(ids, 9) == [[a] for a in ids]  # no empty process
     assert process.split(ids, 0) == [ids]
+
+
+def test_a_group_s_key_names_its_agents_and_nothing_else():
+    assert keys.fleet_group("F", ["f3", "leader", "f1", "f2", "f7"]) == "F-leader+f1..f3+f7"
+    for agents in (["leader"], ["f9"], ["leader", "f2", "f4", "f5"], [f"f{i}" for i in range(1, 501)]):
+        assert keys.group_agents("F", keys.fleet_group("F", agents)) == sorted(agents, key=_order)
+    for junk in ("F-", "F-f0", "F-f01", "F-f3..f1", "F-f2+f1", "F-f1+f1", "F-leader+leader", "F-f1..", "G-f1",
+                 "F-robot", "F-f1+leader"):
+        assert keys.group_agents("F", junk) is None, junk
+
+
+def _order(agent):
+    return -1 if agent == "leader" else int(agent[1:])
 
 
 def test_a_run_s_tag_changes_with_its_number_and_its_configuration():

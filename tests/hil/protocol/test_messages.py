@@ -1,10 +1,11 @@
 import math
+import struct
 
 import msgpack
 import pytest
 
 from hil.protocol.messages import (
-    AgentStateMsg,
+    AgentStatesMsg,
     CommandMsg,
     HeartbeatMsg,
     StateMsg,
@@ -18,7 +19,7 @@ STATE = StateMsg(3, 0.06, (1.0, 2.0, 0.5), (0.1, 0.2))
 CMD = CommandMsg(7, 0.1, (0.3, -0.1), 2.5, 3.5, (0.2, 0.1))
 
 
-AGENT = AgentStateMsg(5, (1.0, -2.0, 0.3), (0.5, 0.1, 0.2), (0.0, -0.1, 0.05))
+AGENT = AgentStatesMsg(5, struct.pack("<18d", 1.0, -2.0, 0.3, 0.5, 0.1, 0.2, 0.0, -0.1, 0.05, *range(9)))
 
 
 @pytest.mark.parametrize("msg", [STATE, CMD, TickMsg(4, 9), HeartbeatMsg(2),
@@ -61,15 +62,17 @@ def test_a_command_with_a_bad_state_seq_is_refused():
 
 
 @pytest.mark.parametrize("change, reason", [
-    ({"q": [1.0, 2.0]}, "misshapen field"),
-    ({"ddq": [0.0, math.nan, 0.0]}, "non-finite number"),
-    ({"dq": "fast"}, "misshapen field"),
+    ({"states": struct.pack("<8d", *range(8))}, "misshapen field"),  # not a whole agent's 9 numbers
+    ({"states": b""}, "misshapen field"),
+    ({"states": struct.pack("<9d", 0.0, math.nan, *range(7))}, "non-finite number"),
+    ({"states": [0.0] * 9}, "misshapen field"),
+    ({"states": "fast"}, "misshapen field"),
     ({"seq": -3}, "sequence number"),
     ({"extra": 1}, "missing or extra field"),
 ])
-def test_a_bad_agent_state_is_refused_with_a_reason(change, reason):
+def test_bad_agents_states_are_refused_with_a_reason(change, reason):
     data = msgpack.packb({**msgpack.unpackb(encode(AGENT, 2)), **change})
-    assert decode(data, AgentStateMsg, 2) == (None, reason)
+    assert decode(data, AgentStatesMsg, 2) == (None, reason)
 
 
 def test_a_hand_over_folded_into_a_channel_message_comes_back_with_it():

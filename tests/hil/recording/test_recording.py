@@ -3,6 +3,7 @@ cut short, the derived channels, and garbage in any of it."""
 
 import json
 import math
+import struct
 from pathlib import Path
 
 import msgpack
@@ -134,11 +135,11 @@ def _decoded(kind, data: bytes):
 
 _KEYS = st.sampled_from(["hil/r1/state", "hil/r1/cmd", "hil/r1/telemetry/trace", "hil/r1/telemetry/descriptor",
                          "hil/r1/telemetry/summary", "hil/r1/telemetry/figures", "hil/r1/tick/robot", "hil/r1/x",
-                         "hil/r1/telemetry/fleet", "hil/r1-f1/state"])
+                         "hil/r1/telemetry/fleet", "hil/r1-f1/states", "hil/r1-leader+f1..f2/states"])
 _VALUES = st.one_of(st.none(), st.booleans(), st.integers(-(2**63), 2**63 - 1), st.floats(), st.text(max_size=5),
-                    st.lists(st.floats(), max_size=3))
+                    st.lists(st.floats(), max_size=3), st.binary(max_size=3 * 72))
 _BODIES = st.dictionaries(st.sampled_from(["v", "type", "run", "seq", "t", "k0", "q", "q_ref", "u", "start_step",
-                                           "descriptor", "robot", "figures", "fleet", "tags", "dt", "steps"]),
+                                           "states", "descriptor", "robot", "figures", "fleet", "tags", "dt", "steps"]),
                           _VALUES, max_size=8)
 _TRACES = st.builds(lambda run, t: pack(TraceBatch(run=run, k0=0, t=t, q=[(0.0, 0.0, 0.0)] * len(t),
                                                    q_ref=[(0.0, 0.0, 0.0)] * len(t), u=[(0.0, 0.0)] * len(t))),
@@ -164,13 +165,19 @@ def test_a_fleet_agents_pose_is_placed_at_its_step_and_a_bad_state_derives_nothi
                          steps=[10, 10])
     assert d.feed(Record("hil/fl/telemetry/fleet", pack(record), 10**18)) == []
 
-    def state(run, k, q):
-        return Record("hil/fl-f2/state", msgpack.packb({"v": 1, "type": "agent-state", "run": run, "seq": k, "q": q,
-                                                        "dq": [0, 0, 0], "ddq": [0, 0, 0]}), 10**18 + 7)
+    def state(run, k, q, key="hil/fl-f2/states"):
+        states = struct.pack("<9d", *q, *[0.0] * 6) if len(q) == 3 else struct.pack(f"<{len(q)}d", *q)
+        return Record(key, msgpack.packb({"v": 1, "type": "agent-states", "run": run, "seq": k, "states": states}),
+                      10**18 + 7)
 
     (topic, data, at), = d.feed(state(12, 4, [1.0, 2.0, 0.0]))
     assert topic == "/fl-f2/pose" and at == 10**18 + 10 * 50_000_000 + 4 * 50_000_000  # run 2 after run 1's 0.5 s
     assert _decoded(fox.PoseInFrame, data).pose.position.y == 2.0
+    two = d.feed(state(12, 4, [1.0, 2.0, 0.0, *[0.0] * 6, 3.0, 4.0, 0.0, *[0.0] * 6], "hil/fl-leader+f1/states"))
+    assert [topic for topic, _, _ in two] == ["/fl-leader/pose", "/fl-f1/pose"]
+    assert _decoded(fox.PoseInFrame, two[1][1]).pose.position.x == 3.0
     for bad in (state(12, 4, [math.nan, 0.0, 0.0]), state(12, 4, [1.0]), state(99, 4, [0.0, 0.0, 0.0]),
-                state(12, -1, [0.0, 0.0, 0.0]), state(12, 2**63 - 1, [0.0, 0.0, 0.0])):
+                state(12, -1, [0.0, 0.0, 0.0]), state(12, 2**63 - 1, [0.0, 0.0, 0.0]),
+                state(12, 4, [0.0, 0.0, 0.0], "hil/fl-f1..f2/states"),  # one state for two agents
+                state(12, 4, [0.0, 0.0, 0.0], "hil/fl-x/states")):
         assert d.feed(bad) == []

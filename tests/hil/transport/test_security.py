@@ -224,10 +224,11 @@ def test_a_fleet_host_may_put_only_its_own_agents_keys_and_read_its_fleets():
     rows = security.rules_table([], [["F-leader", "F-f2"], ["F-f1"]])
     assert {r for r, *_ in rows} == {"robot-F-leader", "robot-F-f1"}  # a host presents its first agent's
     puts = {(r, k) for r, m, k, flow in rows if m == ("put",) and flow == "ingress"}
-    assert puts == {("robot-F-leader", "hil/F-leader/state"), ("robot-F-leader", "hil/F-f2/state"),
-                    ("robot-F-f1", "hil/F-f1/state"), ("robot-F-leader", "hil/F-leader/telemetry/summary"),
+    # the states of a host's agents go on its group's key, which names them (keys.fleet_group)
+    assert puts == {("robot-F-leader", "hil/F-leader+f2/states"), ("robot-F-f1", "hil/F-f1/states"),
+                    ("robot-F-leader", "hil/F-leader/telemetry/summary"),
                     ("robot-F-leader", "hil/F-f2/telemetry/summary"), ("robot-F-f1", "hil/F-f1/telemetry/summary")}
-    assert ("robot-F-f1", ("declare_subscriber",), "hil/F-$*/state", "ingress") in rows  # it reads the others
+    assert ("robot-F-f1", ("declare_subscriber",), "hil/F-$*/states", "ingress") in rows  # it reads the others
     assert ("robot-F-f1", ("declare_queryable", "reply"), "hil/F-f1/history", "ingress") in rows
     assert not [row for row in rows if row[1] == ("declare_queryable", "reply") and row[0] == "robot-F-f1"
                 and row[3] == "ingress" and row[2] != "hil/F-f1/history"]
@@ -375,6 +376,8 @@ def test_fleet_hosts_reach_each_other_through_a_router_enforcing_the_fleet_polic
     router = sessions(tmp_path, "router", listen=[ep], acl=[], fleet=[["F-leader"], ["F-f1"]], mode="router")
     summaries: list[str] = []
     router.declare_subscriber("hil/F-$*/telemetry/summary", lambda s: summaries.append(str(s.key_expr)))
+    routed: list[str] = []
+    router.declare_subscriber("hil/F-$*/states", lambda s: routed.append(str(s.key_expr)))
     leader = sessions(tmp_path, "robot-F-leader", connect=[ep], mode="client")
     follower = sessions(tmp_path, "robot-F-f1", connect=[ep], mode="client")
     connected(leader, follower)
@@ -382,11 +385,11 @@ def test_fleet_hosts_reach_each_other_through_a_router_enforcing_the_fleet_polic
     follower.liveliness().declare_subscriber("hil/F-$*/alive/*", lambda s: tokens.append(str(s.key_expr)),
                                              history=True)
     states: list[bytes] = []
-    follower.declare_subscriber("hil/F-leader/state", lambda s: states.append(s.payload.to_bytes()))
+    follower.declare_subscriber("hil/F-$*/states", lambda s: states.append(str(s.key_expr)))
     leader.declare_queryable("hil/F-leader/history", lambda q: q.reply("hil/F-leader/history", b"k=0"))
     token = leader.liveliness().declare_token("hil/F-leader/alive/run0")
     until(lambda: tokens == ["hil/F-leader/alive/run0"], what="the leader's token at the follower")
-    until(lambda: (leader.put("hil/F-leader/state", b"0"), states)[1], what="the leader's state at the follower")
+    until(lambda: (leader.put("hil/F-leader/states", b"0"), states)[1], what="the leader's state at the follower")
     until(lambda: (follower.put("hil/F-f1/telemetry/summary", b"{}"), summaries)[1], what="the follower's summary")
     history = [r.ok.payload.to_bytes() for r in follower.get("hil/F-leader/history", timeout=2.0) if r.ok]
     assert history == [b"k=0"]
@@ -395,9 +398,11 @@ def test_fleet_hosts_reach_each_other_through_a_router_enforcing_the_fleet_polic
     def forged():
         follower.put("hil/G-f1/telemetry/summary", b"{}")  # another fleet's agent
         follower.put("hil/F-leader/telemetry/summary", b"{}")  # another host's agent
-        return set(summaries) - mine
+        for group in ("F-leader", "F-leader+f1", "F-f1..f2"):  # states in another host's agent's name
+            follower.put(f"hil/{group}/states", b"1")
+        return (set(summaries) - mine) | (set(routed) - {"hil/F-leader/states"})
 
-    _never(forged, 1.0, "a summary the follower's host may not put")
+    _never(forged, 1.0, "a summary or states the follower's host may not put")
     token.undeclare()
 
 
