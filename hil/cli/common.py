@@ -14,6 +14,7 @@ import sys
 import tomllib
 
 from hil.errors import ConfigError
+from hil.protocol import keys
 from hil.protocol.descriptor import CLOCKS, MODES
 from hil.transport import zenoh_session
 
@@ -174,7 +175,7 @@ def netem_spec(text: str) -> str:
 
 def agents(text: str) -> list[str]:
     ids = [a.strip() for a in text.split(",")]
-    if not all(a == "leader" or (a[:1] == "f" and a[1:].isdigit() and int(a[1:]) >= 1) for a in ids):
+    if not all(a == keys.LEADER_ID or keys.follower_number(a) is not None for a in ids):
         raise argparse.ArgumentTypeError(f"{text!r}: agents are leader, f1, f2, ... (comma-separated)")
     if len(set(ids)) != len(ids):
         raise argparse.ArgumentTypeError(f"{text!r} names an agent twice")

@@ -86,6 +86,7 @@ class FollowerArray:
         self._c1w = np.array([self._ww * c for c in run.c1])  # the trigger's C1: w_i^2 C_i1 (law.py)
         self._rules = None if run.trigger.name == "thesis" else [run.trigger.rule(2) for _ in self.indices]
         self._trace = _Trace(run.steps, m)
+        self._published = np.zeros((9, m))  # the last finite state each follower published
 
     # ---- set-up -------------------------------------------------------------------------------
     def _sources(self, g) -> None:
@@ -132,7 +133,10 @@ class FollowerArray:
                 self.seen[:, n] = (*q, *nu)
         else:
             self.seen[:] = self.x
-        return self._agent_state(self.seen, self.applied)
+        with np.errstate(all="ignore"):
+            out = self._agent_state(self.seen, self.applied)
+        self._published = np.where(np.isfinite(out).all(axis=0), out, self._published)
+        return self._published.copy()
 
     def _agent_state(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """hil.consensus.law.agent_state on columns."""
@@ -157,18 +161,23 @@ class FollowerArray:
                     self._held[:, n, c], self._held_seq[n, c], self._have[n, c] = msg.state, msg.seq, True
 
     def step(self, k: int) -> None:
-        """Steps 3 and 4 (``Follower.step``) for every follower that has not diverged."""
+        """Steps 3 and 4 (``Follower.step``) for every follower that has not diverged. Where the
+        per-agent code raises (``math.cos`` of an infinite angle, a square that overflows) its
+        follower diverges at k and stops there, in the middle of the step: so do these columns."""
         run, alive = self.run, self.alive.copy()
         with np.errstate(all="ignore"):  # a diverging follower's numbers; it is stopped below
             ready = alive & self._have.all(axis=1)
             if ready.any():
-                self._decide(k, ready)
+                alive &= ~self._decide(k, ready)
             self._land(k)
             if run.compensation == "eta":
                 self._advance(alive)
-            self._trace.record(k, self.x, self.applied)
-            self._integrate(k, alive)
-            self._check(k, alive)
+            self._trace.record(k, self.x, self.applied, alive)
+            alive &= ~self._integrate(k, alive)
+            out = self._check(k, alive)
+        for n in np.flatnonzero(self.alive & ~alive):
+            self.diverged_at[n] = k  # raised within step k
+        self.alive = alive & ~out
 
     # ---- the law (6.4)-(6.22) -----------------------------------------------------------------
     def _reference(self, heading: np.ndarray) -> tuple[list, list, list]:
@@ -187,10 +196,16 @@ class FollowerArray:
         q = [sums[0] / w - di[0], sums[1] / w - di[1], heading - sums[2] / w]
         return q, [s / w for s in sums[3:6]], [s / w for s in sums[6:9]]
 
-    def _decide(self, k: int, ready: np.ndarray) -> None:
-        """ConsensusController.decide and the Follower's bookkeeping, for the ``ready`` columns."""
+    def _decide(self, k: int, ready: np.ndarray) -> np.ndarray:
+        """ConsensusController.decide and the Follower's bookkeeping, for the ``ready`` columns; the
+        columns where the per-agent code would have raised (they decide nothing)."""
         run = self.run
-        x = self._predicted(k) if run.compensation == "predictor" else self.seen
+        raised = np.zeros(len(self.indices), dtype=bool)
+        if run.compensation == "predictor":
+            x, raised = self._predicted(k)
+        else:
+            x = self.seen
+        raised |= np.isinf(x[2])  # math.cos of the heading in the law
         rq, rdq, rddq = self._reference(x[2])
         if run.compensation == "predictor":
             tau = run.tau
@@ -198,12 +213,16 @@ class FollowerArray:
             rdq = [b + tau * c for b, c in zip(rdq, rddq)]
         u, z1, z2, z2g = self._law(x, rq, rdq, rddq)
         e0, e1 = u[0] - self.u_et[0], u[1] - self.u_et[1]
+        raised |= _overflows(z2g[0]) | _overflows(z2g[1]) | _overflows(e0) | _overflows(e1)  # float ** 2 raises
         c1w, c2 = self._c1w, run.c2
         form = c1w[0] * z1[0] * z1[0] + c1w[1] * z1[1] * z1[1] + c1w[2] * z1[2] * z1[2] + (
             c2[0] * z2[0] * z2[0] + c2[1] * z2[1] * z2[1])
         j0 = z2g[0] ** 2 + z2g[1] ** 2 - 2.0 * run.zeta * form
         j = e0 ** 2 + e1 ** 2 + j0
-        fire = self._fires(ready, u, j, j0, e0, e1)
+        ready = ready & ~raised
+        fire, failed = self._fires(ready, u, j, j0, e0, e1)
+        raised |= failed
+        ready &= ~failed
         send = ready & (fire | ~self.sent | (run.mode == "tt"))
         self.u_et[:, send] = u[:, send]
         self.sent |= send
@@ -213,17 +232,23 @@ class FollowerArray:
         slot = (k + self._delay) % self._pending.shape[0]
         self._line[:, slot, send], self._pending[slot, send] = u[:, send], True
         self._trace.decided(k, ready, send, ready & (j0 > 0.0), [self._w * z for z in z1])
+        return raised
 
-    def _fires(self, ready, u, j, j0, e0, e1) -> np.ndarray:
-        """The trigger's form on J (LyapunovTrigger.evaluate): J > 0, or each follower's rule."""
+    def _fires(self, ready, u, j, j0, e0, e1) -> tuple[np.ndarray, np.ndarray]:
+        """The trigger's form on J (LyapunovTrigger.evaluate): J > 0, or each follower's rule;
+        and where a rule raised (an overflow in its noise band)."""
+        m = len(self.indices)
         if self._rules is None:
-            return j > 0.0
-        fire = np.zeros(len(self.indices), dtype=bool)
+            return j > 0.0, np.zeros(m, dtype=bool)
+        fire, failed = np.zeros(m, dtype=bool), np.zeros(m, dtype=bool)
         for n in np.flatnonzero(ready):
             rule = self._rules[n]
-            rule.take((float(u[0, n]), float(u[1, n])), self.sensors[n].fresh)
-            fire[n] = rule.fires(float(j[n]), float(j0[n]), (float(e0[n]), float(e1[n])))
-        return fire
+            try:
+                rule.take((float(u[0, n]), float(u[1, n])), self.sensors[n].fresh)
+                fire[n] = rule.fires(float(j[n]), float(j0[n]), (float(e0[n]), float(e1[n])))
+            except ARITHMETIC:
+                failed[n] = True
+        return fire, failed
 
     def _law(self, x: np.ndarray, rq: list, rdq: list, rddq: list):
         """AdaptiveBackstepping.control (known parameters, the feed-forward on) against r_i, with
@@ -284,16 +309,19 @@ class FollowerArray:
             self.applied[:, lands] = out
             self._pending[slot] = False
 
-    def _predicted(self, k: int) -> np.ndarray:
-        """Follower.predicted on columns: the known model run tau ahead with the commands in flight."""
+    def _predicted(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Follower.predicted on columns: the known model run tau ahead with the commands in flight;
+        and where it would have raised."""
         x, u = self.seen, self.applied
+        raised = np.zeros(len(self.indices), dtype=bool)
         for m in range(self._delay):
             slot = (k + m) % self._pending.shape[0]
             lands = self._pending[slot]
             if lands.any():
                 u = np.where(lands, self._limited(self._line[:, slot]), u)
-            x = self._rk4(0.0, x, u, self.run.dt)
-        return x
+            x, bad = self._rk4(0.0, x, u, self.run.dt)
+            raised |= bad
+        return x, raised
 
     def _rhs(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """TorqueRobot.rhs on columns."""
@@ -305,58 +333,68 @@ class FollowerArray:
         out[3], out[4] = th1 * w * w + g11 * u[0] + g12 * u[1], -th2 * v * w + g21 * u[0] + g22 * u[1]
         return out
 
-    def _rk4(self, t: float, x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
-        """hil.control.models.rk4 (one step) on columns."""
+    def _rk4(self, t: float, x: np.ndarray, u: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+        """hil.control.models.rk4 (one step) on columns; and where a stage's heading is infinite
+        (its ``math.cos`` raises)."""
         h2, h6 = 0.5 * h, h / 6.0
         a = self._rhs(t, x, u)
-        b = self._rhs(t + h2, x + h2 * a, u)
-        c = self._rhs(t + h2, x + h2 * b, u)
-        d = self._rhs(t + h, x + h * c, u)
-        return x + h6 * (a + 2.0 * b + 2.0 * c + d)
+        xb = x + h2 * a
+        b = self._rhs(t + h2, xb, u)
+        xc = x + h2 * b
+        c = self._rhs(t + h2, xc, u)
+        xd = x + h * c
+        d = self._rhs(t + h, xd, u)
+        raised = np.isinf(x[2]) | np.isinf(xb[2]) | np.isinf(xc[2]) | np.isinf(xd[2])
+        return x + h6 * (a + 2.0 * b + 2.0 * c + d), raised
 
-    def _integrate(self, k: int, alive: np.ndarray) -> None:
+    def _integrate(self, k: int, alive: np.ndarray) -> np.ndarray:
         """The plants over [k dt, (k + 1) dt] under the applied inputs (ARCOS sensing: each follower's
-        Sensor takes its SIPs within)."""
+        Sensor takes its SIPs within); where the integration raised (the state stays)."""
         run, t0 = self.run, k * self.run.dt
         if run.sensing == "ideal":
-            self.x = np.where(alive, self._rk4(t0, self.x, self.applied, run.dt), self.x)
-            return
+            x, raised = self._rk4(t0, self.x, self.applied, run.dt)
+            raised &= alive
+            self.x = np.where(alive & ~raised, x, self.x)
+            return raised
+        raised = np.zeros(len(self.indices), dtype=bool)
         for n in np.flatnonzero(alive):
             step = functools.partial(_plant_step, run.robot.rhs, tuple(self.applied[:, n].tolist()))
-            self.x[:, n] = self.sensors[n].integrate(t0, run.dt, tuple(self.x[:, n].tolist()), step)
+            try:
+                self.x[:, n] = self.sensors[n].integrate(t0, run.dt, tuple(self.x[:, n].tolist()), step)
+            except ARITHMETIC:
+                raised[n] = True
+        return raised
 
-    def _check(self, k: int, alive: np.ndarray) -> None:
-        """hil.consensus.fleet.diverged for the followers stepped at k: out of BOUND, they stop at k + 1."""
+    def _check(self, k: int, alive: np.ndarray) -> np.ndarray:
+        """hil.consensus.fleet.diverged for the followers stepped through k: those out of BOUND, which
+        stop at k + 1."""
         q0 = leader_state(self.run, k + 1).q
         x = self.x
         ok = np.isfinite(x).all(axis=0) & (np.hypot(x[0] - q0[0], x[1] - q0[1]) < BOUND) & (
             np.abs(x[3]) < BOUND) & (np.abs(x[4]) < BOUND)
-        for n in np.flatnonzero(alive & ~ok):
+        out = alive & ~ok
+        for n in np.flatnonzero(out):
             self.diverged_at[n] = k + 1
-        self.alive &= ok | ~alive
+        return out
 
     # ---- the results --------------------------------------------------------------------------
     def finished(self) -> list[FollowerRun]:
         """Every follower's trace, as Follower keeps it (for the plots)."""
-        return [FollowerRun(i, self._trace.follower(n, self.run.dt, self._end(n))) for n, i in enumerate(self.indices)]
-
-    def _end(self, n: int) -> int:
-        """The steps follower column n was stepped through."""
-        stop = self.diverged_at[n]
-        return self.run.steps if stop is None else stop
+        return [FollowerRun(i, self._trace.follower(n, self.run.dt)) for n, i in enumerate(self.indices)]
 
     def figures(self, leader: Sequence) -> list[tuple[dict, list[dict]]]:
         """Each follower's figures and its in-links' (Follower.figures), given the leader's path:
         the errors and L2(u) from the trace's columns, each summed in the per-agent code's order."""
         run, tr = self.run, self._trace
-        ends = np.array([self._end(n) for n in range(len(self.indices))], dtype=int)
+        ends = tr.length  # the steps each column recorded
         steps = np.arange(run.steps)
         lq = np.array([q[:2] for q in leader], dtype=float).reshape(run.steps, 2, 1)
-        err = np.hypot(tr.x[:, 0] + self._di[0] - lq[:, 0], tr.x[:, 1] + self._di[1] - lq[:, 1])  # (steps, m)
-        second = np.array([k * run.dt >= run.T / 2.0 for k in steps])[:, None] & (steps[:, None] < ends)
-        worst = np.where(second, err, -np.inf).max(axis=0, initial=-np.inf)
-        squares = (tr.u * tr.u).transpose(2, 0, 1).reshape(len(self.indices), -1)  # (m, steps * 2), as l2_norm sums
-        energy = np.cumsum(squares, axis=1)
+        with np.errstate(all="ignore"):  # a diverged follower's samples
+            err = np.hypot(tr.x[:, 0] + self._di[0] - lq[:, 0], tr.x[:, 1] + self._di[1] - lq[:, 1])  # (steps, m)
+            second = np.array([k * run.dt >= run.T / 2.0 for k in steps])[:, None] & (steps[:, None] < ends)
+            worst = np.where(second, err, -np.inf).max(axis=0, initial=-np.inf)
+            squares = (tr.u * tr.u).transpose(2, 0, 1).reshape(len(self.indices), -1)  # (m, steps * 2), as l2_norm
+            energy = np.cumsum(squares, axis=1)
         out = []
         for n, i in enumerate(self.indices):
             end = int(ends[n])
@@ -374,6 +412,14 @@ class FollowerArray:
             return [(self.links[k][2], self._offered, self._offered, 0) for k in rows]
         return [(self.links[k][2], c.offered, c.delivered, sum(c.dropped.values()))
                 for k in rows for c in (self._channels[k],)]
+
+
+ARITHMETIC = (OverflowError, ValueError, ZeroDivisionError)  # what Follower.step takes for divergence
+
+
+def _overflows(v: np.ndarray) -> np.ndarray:
+    """Where Python's ``v ** 2`` raises OverflowError: v finite, its square not."""
+    return np.isfinite(v) & np.isinf(v * v)
 
 
 class _Sent(NamedTuple):
@@ -399,17 +445,22 @@ class _Trace:
         self.z1 = np.zeros((steps, 3, m))
         self.j_positive = np.zeros(m, dtype=int)
         self.clamped = np.zeros(m, dtype=int)
+        self.length = np.zeros(m, dtype=int)
 
-    def record(self, k: int, x: np.ndarray, u: np.ndarray) -> None:
+    def record(self, k: int, x: np.ndarray, u: np.ndarray, stepped: np.ndarray) -> None:
+        """The samples of step k; ``stepped``: the columns that take it (each column's samples are
+        then its first ``length``)."""
         self.x[k], self.u[k] = x, u
+        self.length += stepped
 
     def decided(self, k: int, ready, send, j_positive, z1: list) -> None:
         self.ready[k], self.send[k] = ready, send
         self.j_positive += j_positive
         self.z1[k] = z1
 
-    def follower(self, n: int, dt: float, end: int) -> FollowerTrace:
-        """Column n's first ``end`` samples as a FollowerTrace."""
+    def follower(self, n: int, dt: float) -> FollowerTrace:
+        """Column n's samples as a FollowerTrace."""
+        end = int(self.length[n])
         updates = np.flatnonzero(self.ready[:end, n])
         return FollowerTrace(
             t=[k * dt for k in range(end)], x=list(map(tuple, self.x[:end, :, n].tolist())),

@@ -131,9 +131,12 @@ class Host:
         indices = [self._column[a] - 1 for a in self.agents if a != LEADER]
         self.followers = FollowerArray(self.run, indices) if indices else None
         self._needed = (self.followers.senders() if self.followers else set()) - set(self.agents)
-        self._tables: dict[int, np.ndarray] = {}  # step -> the states of the other hosts' agents received
+        # a step's received states, one column per needed agent, in this order
+        self._needed_columns = sorted(self._column[a] for a in self._needed)
+        self._slot = {c: n for n, c in enumerate(self._needed_columns)}
+        self._tables: dict[int, np.ndarray] = {}  # step -> the needed agents' states received for it
         self._got: dict[int, set[str]] = {}  # step -> whose states are in its table
-        self._senders: dict[str, tuple[int, list[int], list[int], set[str]] | None] = {}  # by key: see _sender
+        self._senders: dict[str, tuple[int, list[int], list[int], set[str]] | None] = {}  # by group: see _sender
         self._sent: list[bytes] = []  # this group's message of every step so far (its history)
         self._taken = 0  # the steps whose tables the followers have taken
         self._cond = threading.Condition()
@@ -155,19 +158,20 @@ class Host:
 
     def _sender(self, group: str) -> tuple[int, list[int], list[int], set[str]] | None:
         """What a group's message carries: (its number of agents, the positions in it of the agents
-        this host needs, their columns in the table, their ids); None if ``group`` names no group of
-        this run's agents."""
-        if group not in self._senders:
-            if len(self._senders) > 4096:  # groups from elsewhere: do not keep them all
-                self._senders.clear()
-            agents = keys.group_agents(self.fleet, group)
-            if agents is None or not set(agents) <= self._column.keys():
-                self._senders[group] = None
-            else:
-                wanted = [(n, a) for n, a in enumerate(agents) if a in self._needed]
-                self._senders[group] = (len(agents), [n for n, _ in wanted], [self._column[a] for _, a in wanted],
-                                        {a for _, a in wanted})
-        return self._senders[group]
+        this host needs, their places in a step's table of received states, their ids); None if
+        ``group`` names no group of this run's agents."""
+        if group in self._senders:
+            return self._senders[group]
+        agents = keys.group_agents(self.fleet, group)
+        sender = None
+        if agents is not None and set(agents) <= self._column.keys():
+            wanted = [(n, a) for n, a in enumerate(agents) if a in self._needed]
+            sender = (len(agents), [n for n, _ in wanted], [self._slot[self._column[a]] for _, a in wanted],
+                      {a for _, a in wanted})
+        if len(self._senders) > 4096:  # groups from elsewhere: do not keep them all
+            self._senders = {}
+        self._senders[group] = sender
+        return sender
 
     def _drop(self, reason: str, key: str) -> None:
         if reason not in self.dropped:
@@ -186,16 +190,18 @@ class Host:
         msg, reason = messages.decode(data, AgentStatesMsg, self._tag)
         if msg is None:
             return self._drop(reason, key)
-        size, positions, columns, names = sender
+        size, positions, slots, names = sender
         if len(msg.states) != size * AGENT_STATE_BYTES:
             return self._drop("misshapen field", key)
+        if msg.seq >= self.run.steps:
+            return self._drop("sequence number", key)
         if not positions:
             return
         states = np.frombuffer(msg.states, "<f8").reshape(size, 9)[positions].T
         with self._cond:
             if msg.seq >= self._taken:  # not a step already taken
-                table = self._tables.setdefault(msg.seq, np.zeros((9, self.run.graph.size + 1)))
-                table[:, columns] = states
+                table = self._tables.setdefault(msg.seq, np.zeros((9, len(self._slot))))
+                table[:, slots] = states
                 self._got.setdefault(msg.seq, set()).update(names)
                 self._cond.notify_all()
 
@@ -220,8 +226,11 @@ class Host:
                 if self._needed <= self._got.get(k, set()):
                     self._got.pop(k, None)
                     self._taken = k + 1
-                    table = self._tables.pop(k, None)
-                    return np.zeros((9, self.run.graph.size + 1)) if table is None else table
+                    received = self._tables.pop(k, None)
+                    table = np.zeros((9, self.run.graph.size + 1))
+                    if received is not None:
+                        table[:, self._needed_columns] = received
+                    return table
                 missing = sorted(self._needed - self._got.get(k, set()))
             if time.monotonic() > deadline:
                 raise FleetFailed(f"fleet {self.fleet!r} run {self.number}: no state {k} from {', '.join(missing)} "

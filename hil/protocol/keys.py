@@ -65,9 +65,9 @@ def alive(robot: str, role: str) -> str:
     return f"hil/{robot}/alive/{role}"
 
 
-def history(agent: str) -> str:
-    """A fleet agent's queryable of the states it has sent (a late subscriber asks it)."""
-    return f"hil/{agent}/history"
+def history(group: str) -> str:
+    """A fleet host's queryable of its group's states, by step (a late subscriber asks it)."""
+    return f"hil/{group}/history"
 
 
 def fleet_record(fleet: str) -> str:
@@ -89,8 +89,12 @@ def fleet_group(fleet: str, agents: list[str]) -> str:
     """The id of a group of fleet ``fleet``'s agents (those one host runs), as a key chunk that
     names them: ``<fleet>-`` and, joined by ``+``, ``leader`` and runs of followers ``fA..fB`` or
     ``fA``, in fleet order (``F-leader+f1..f499``). Access control grants a host this chunk's keys,
-    so the key itself says which agents' states a message may carry."""
-    numbers = sorted(int(a[1:]) for a in agents if a != LEADER_ID)
+    so the key itself says which agents' states a message may carry. ValueError on an agent that is
+    neither ``leader`` nor a follower ``fN`` as ``follower_number`` reads it."""
+    odd = [a for a in agents if a != LEADER_ID and follower_number(a) is None]
+    if odd or len(set(agents)) != len(agents):
+        raise ValueError(f"fleet agents {agents!r}: not distinct ids among leader, f1, f2, ...")
+    numbers = sorted(n for a in agents if (n := follower_number(a)) is not None)
     parts = [LEADER_ID] if LEADER_ID in agents else []
     start = None
     for i, nxt in zip(numbers, [*numbers[1:], None]):
@@ -101,26 +105,33 @@ def fleet_group(fleet: str, agents: list[str]) -> str:
     return f"{fleet}-{'+'.join(parts)}"
 
 
+MAX_GROUP = 100_000  # agents a group's key may name (a key naming more is refused, not expanded)
+
+
 def group_agents(fleet: str, group: str) -> list[str] | None:
-    """The agents ``fleet_group`` named ``group``, in its order; None if it names none of ``fleet``'s."""
+    """The agents ``fleet_group`` named ``group``, in its order; None unless ``group`` is the name
+    ``fleet_group`` gives a group of ``fleet``'s agents (of at most MAX_GROUP)."""
     prefix = f"{fleet}-"
     if not group.startswith(prefix) or len(group) == len(prefix):
         return None
     parts = group[len(prefix):].split("+")
-    out: list[str] = [LEADER_ID] if parts[0] == LEADER_ID else []
-    last = 0  # the highest follower named so far
-    for part in parts[len(out):]:
+    leader = [LEADER_ID] if parts[0] == LEADER_ID else []
+    runs = []
+    for part in parts[len(leader):]:
         first, dots, end = part.partition("..")
-        a, b = _follower_number(first), _follower_number(end if dots else first)
-        if a is None or b is None or not last < a <= b:
+        a, b = follower_number(first), follower_number(end if dots else first)
+        if a is None or b is None or b < a:
             return None
-        out += [f"f{i}" for i in range(a, b + 1)]
-        last = b
-    return out
+        runs.append((a, b))
+    if sum(b - a + 1 for a, b in runs) + len(leader) > MAX_GROUP:
+        return None
+    agents = leader + [f"f{i}" for a, b in runs for i in range(a, b + 1)]
+    distinct = len(set(agents)) == len(agents)
+    return agents if distinct and fleet_group(fleet, agents) == group else None  # the one name of these agents
 
 
-def _follower_number(agent: str) -> int | None:
-    """N of follower id ``fN`` (N >= 1, no leading zero), else None."""
+def follower_number(agent: str) -> int | None:
+    """N of follower id ``fN`` (N >= 1 in ASCII digits, no leading zero), else None."""
     digits = agent[1:]
     ok = agent[:1] == "f" and digits.isdigit() and digits.isascii() and digits[0] != "0"
     return int(digits) if ok else None

@@ -445,8 +445,10 @@ def fleet_groups(fleet_hosts: Iterable[Sequence[str]]) -> list[tuple[str, list[s
         fleets = set()
         for a in agents:
             fleet, sep, agent = a.rpartition("-") if isinstance(a, str) else ("", "", "")
-            if not keys.valid_id(a) or not sep or not fleet or not agent:
-                raise ConfigError(f"fleet agent id {a!r}: must be <fleet>-<agent> (e.g. F-leader, F-f1)")
+            if not keys.valid_id(a) or not sep or not fleet or not (
+                    agent == keys.LEADER_ID or keys.follower_number(agent) is not None):
+                raise ConfigError(f"fleet agent id {a!r}: must be <fleet>-<agent>, the agent leader, f1, f2, ... "
+                                  "(e.g. F-leader, F-f1)")
             if a in seen:
                 raise ConfigError(f"fleet agent {a!r} is on two hosts")
             seen.add(a)

@@ -76,11 +76,12 @@ def test_a_malformed_or_foreign_message_is_dropped_and_counted_and_never_reaches
                         (key, encode(AgentStatesMsg(0, _batch([0.0, 0.0, float("nan"), *zero[3:]])), tag)),
                         (key, encode(AgentStatesMsg(0, _batch(zero)), process.run_tag(run, 1))),
                         (key, encode(AgentStatesMsg(0, _batch(zero, zero)), tag)),  # two states for one agent
+                        (key, encode(AgentStatesMsg(99, _batch(zero)), tag)),  # beyond the run's last step
                         (keys.states("t-f1..f9"), encode(AgentStatesMsg(0, _batch(*[zero] * 9)), tag))):  # not in t
         session.put(where, junk)
-    until(lambda: sum(host.dropped.values()) >= 6, 10, "the six drops")
+    until(lambda: sum(host.dropped.values()) >= 7, 10, "the seven drops")
     assert host.dropped == {"not msgpack": 1, "missing or extra field": 1, "non-finite number": 1,
-                            "other run": 1, "misshapen field": 1, "unknown sender": 1}
+                            "other run": 1, "misshapen field": 1, "unknown sender": 1, "sequence number": 1}
     assert host._tables == {}  # nothing reached f1
     host.close()
 

@@ -65,12 +65,24 @@ def test_the_options_reach_the_arrays():
     assert len({tuple(e) for e in events.values()}) == len(events), events
 
 
-def test_a_diverging_fleet_stops_each_follower_where_the_per_agent_code_does():
-    run = _run("ch6-consensus", 0, [], T=30.0)
-    bad = dataclasses.replace(run, robot=dataclasses.replace(run.robot, u_max=1e9), c2=(-2.0, -2.0))
+@pytest.mark.parametrize("index, gain", [(0, -2.0), (1, -20.0), (2, -200.0)])
+def test_a_diverging_fleet_stops_each_follower_where_the_per_agent_code_does(index, gain):
+    """Out of bounds (the compensated scheme), or raising in the middle of a step as the per-agent
+    code does (the predictor's forecast of an infinite heading; time-triggered, squares that overflow)."""
+    run = _run("ch6-consensus", index, [], T=6.0)
+    bad = dataclasses.replace(run, robot=dataclasses.replace(run.robot, u_max=1e9), c2=(gain, gain))
     arrays = fleet.simulate(bad).figures
-    assert arrays["diverged"]
+    assert all(a["diverged_at_s"] is not None for a in arrays["agents"])
     _assert_close(arrays, fleet.simulate_agents(bad).figures)
+
+
+def test_a_follower_whose_state_is_no_longer_finite_goes_on_publishing_its_last_finite_one():
+    run = _run("ch6-consensus", 0, [])
+    followers = FollowerArray(run, [0, 1])
+    first = followers.states(0)
+    followers.x[:, 1] = np.nan
+    second = followers.states(1)
+    assert np.isfinite(second).all() and (second[:, 1] == first[:, 1]).all()
 
 
 def test_any_split_into_arrays_gives_the_same_numbers():

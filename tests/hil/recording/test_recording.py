@@ -17,7 +17,7 @@ from hil import scenarios
 from hil.errors import ConfigError
 from hil.mobile import sim
 from hil.protocol import messages
-from hil.protocol.control import FleetRecord, RunDescribed, TraceBatch, pack
+from hil.protocol.control import FleetRecord, RunDescribed, TraceBatch, pack, unpack
 from hil.recording import channels, reader, report
 from hil.recording.derive import Derivation, FleetDerivation, Record
 from hil.recording.recorder import record_results
@@ -69,6 +69,22 @@ def test_a_recording_made_before_the_hand_over_was_folded_still_reports():
         recomputed = report.figures(run)
         assert {k: recomputed[k] for k in run.figures if k != "wall_time_s"} == {
             k: v for k, v in run.figures.items() if k != "wall_time_s"}
+
+
+BEFORE_GROUPS = Path(__file__).parents[2] / "data" / "fleet-before-groups.mcap"
+
+
+def test_a_fleet_recording_made_before_the_hosts_grouped_their_states_still_reports():
+    """``hil fleet run ch6-consensus --mode ca --set T=0.4 --processes 2 --record`` on the code before
+    issue 19's vectorised fleets (one ``hil/fleet-<agent>/state`` per agent and step): its report
+    merges the printed figures (the launcher's FleetRecord) again."""
+    records = reader.read(BEFORE_GROUPS).records
+    assert {r.key for r in records if r.key.endswith("/state")} == {
+        f"hil/fleet-{a}/state" for a in ("leader", "f1", "f2", "f3", "f4")}
+    printed = [f for r in records if r.key == "hil/fleet/telemetry/fleet"
+               and (f := unpack(r.payload, FleetRecord)[0]) and f.figures is not None]
+    _, figures, _ = report.fleet(records, "fleet")
+    assert len(printed) == 1 and len(figures) == 3 and figures == printed[0].figures
 
 
 def test_a_file_cut_anywhere_reads_as_a_prefix_of_its_messages(tmp_path):
