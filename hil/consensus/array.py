@@ -213,12 +213,13 @@ class FollowerArray:
             rdq = [b + tau * c for b, c in zip(rdq, rddq)]
         u, z1, z2, z2g = self._law(x, rq, rdq, rddq)
         e0, e1 = u[0] - self.u_et[0], u[1] - self.u_et[1]
-        raised |= _overflows(z2g[0]) | _overflows(z2g[1]) | _overflows(e0) | _overflows(e1)  # float ** 2 raises
         c1w, c2 = self._c1w, run.c2
         form = c1w[0] * z1[0] * z1[0] + c1w[1] * z1[1] * z1[1] + c1w[2] * z1[2] * z1[2] + (
             c2[0] * z2[0] * z2[0] + c2[1] * z2[1] * z2[1])
         j0 = z2g[0] ** 2 + z2g[1] ** 2 - 2.0 * run.zeta * form
         j = e0 ** 2 + e1 ** 2 + j0
+        if not np.isfinite(j).all():  # where Python's float ** 2 raised (a square beyond the largest float)
+            raised |= _overflows(z2g[0]) | _overflows(z2g[1]) | _overflows(e0) | _overflows(e1)
         ready = ready & ~raised
         fire, failed = self._fires(ready, u, j, j0, e0, e1)
         raised |= failed
@@ -344,8 +345,10 @@ class FollowerArray:
         c = self._rhs(t + h2, xc, u)
         xd = x + h * c
         d = self._rhs(t + h, xd, u)
-        raised = np.isinf(x[2]) | np.isinf(xb[2]) | np.isinf(xc[2]) | np.isinf(xd[2])
-        return x + h6 * (a + 2.0 * b + 2.0 * c + d), raised
+        out = x + h6 * (a + 2.0 * b + 2.0 * c + d)
+        if np.isfinite(out).all():  # an infinite heading at a stage leaves a NaN in the result
+            return out, np.zeros(x.shape[1], dtype=bool)
+        return out, np.isinf(x[2]) | np.isinf(xb[2]) | np.isinf(xc[2]) | np.isinf(xd[2])
 
     def _integrate(self, k: int, alive: np.ndarray) -> np.ndarray:
         """The plants over [k dt, (k + 1) dt] under the applied inputs (ARCOS sensing: each follower's

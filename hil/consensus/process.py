@@ -265,7 +265,10 @@ class Host:
                 summary = FollowerSummary(fleet=self.fleet, run=self.number, agent=agent, links=links,
                                           dropped=dict(self.dropped) if n == 0 else {})  # the host's drops, once
                 out[agent["id"]] = summary.model_dump()
-                self.session.put(keys.summary(self._robot(agent["id"])), pack(summary))
+                # BLOCK: a host of hundreds of followers puts their summaries at once (with DROP the
+                # launcher once missed some of a thousand)
+                self.session.put(keys.summary(self._robot(agent["id"])), pack(summary),
+                                 congestion_control=zenoh.CongestionControl.BLOCK)
         # every agent's history stays answerable until every host is through the run
         end = self.session.liveliness().declare_token(keys.alive(self.group, f"end{self.number}"))
         self.roll.wait(agent_ids(self.run), f"end{self.number}", self.timeout)
@@ -352,8 +355,10 @@ def launch(conf: zenoh.Config, endpoint: str, fleet: str, runs: list[FleetRun], 
             while True:
                 if done:
                     done(sum(1 for w in per_run if w <= got.keys()))
-                if wanted <= got.keys() or any(p.poll() not in (None, 0) for p in procs) or all(
-                        p.poll() is not None for p in procs):
+                if wanted <= got.keys() or any(p.poll() not in (None, 0) for p in procs):
+                    break
+                if all(p.poll() is not None for p in procs):  # the last summaries may still be on their way
+                    cond.wait_for(lambda: wanted <= got.keys(), timeout=timeout)
                     break
                 cond.wait(timeout=0.2)
         errors = [p.communicate()[1].strip() for p in procs if p.wait() != 0]
