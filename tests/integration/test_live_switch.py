@@ -140,7 +140,11 @@ def test_switches_take_effect_at_one_step_on_both_agents_and_come_per_phase(pair
     assert phases[0]["tx_sensor"] == phases[0]["end_step"]
     assert phases[1]["usage_sensor_pct"] < 50.0
     assert abs(phases[3]["netem"]["ca"]["delay_ms"]["p50"] - 100.0) < 1e-6
-    assert run["dropped_commands"] == {} and run["dropped_states"] == {}
+    # nothing malformed and no version unknown to the receiver; a state that arrived behind a newer one is
+    # dropped as stale (seen once, after the freezes, in a full suite on 2 cores: 1 of 3000 states), which is
+    # arrival order, not the switches
+    for dropped in (run["dropped_commands"], run["dropped_states"]):
+        assert set(dropped) <= {"stale sequence number"} and sum(dropped.values()) <= 3, dropped
 
     # the frozen controller made the robot halt within the safety timeout (+ 0.5 s), then resume
     (stop,) = run["safety_stops"]  # the robot agent's own freeze is no reason to halt
