@@ -112,6 +112,8 @@ class Host:
     agents : the ids of the agents this host runs
     roll : the host's record of the fleet's liveliness tokens
     timeout : how long to wait for an agent [s] before giving up
+    siblings : the ``run`` tags of the scenario's other runs: their states (a slower host's last
+        ones, still on their way as this run starts) are not this run's, nor foreign
     """
 
     session: zenoh.Session
@@ -121,6 +123,7 @@ class Host:
     agents: list[str]
     roll: Roll
     timeout: float = 10.0
+    siblings: frozenset[int] = frozenset()
     dropped: dict = field(default_factory=dict)  # malformed or foreign messages, by reason
 
     def __post_init__(self) -> None:
@@ -187,16 +190,19 @@ class Host:
         sender = self._sender(group)
         if sender is None:
             return self._drop("unknown sender", key)
+        size, positions, slots, names = sender
+        if not positions:
+            return  # no state this host's followers listen to
         msg, reason = messages.decode(data, AgentStatesMsg, self._tag)
+        if msg is None and reason == "other run" and any(
+                messages.decode(data, AgentStatesMsg, tag)[0] is not None for tag in self.siblings):
+            return
         if msg is None:
             return self._drop(reason, key)
-        size, positions, slots, names = sender
         if len(msg.states) != size * AGENT_STATE_BYTES:
             return self._drop("misshapen field", key)
         if msg.seq >= self.run.steps:
             return self._drop("sequence number", key)
-        if not positions:
-            return
         states = np.frombuffer(msg.states, "<f8").reshape(size, 9)[positions].T
         with self._cond:
             if msg.seq >= self._taken:  # not a step already taken
@@ -287,9 +293,10 @@ def host(conf: zenoh.Config, fleet: str, runs: list[FleetRun], agents: list[str]
     session = open_session(conf, timeout)
     roll = Roll(session, fleet)
     out = []
+    tags = [run_tag(run, number) for number, run in enumerate(runs)]
     try:
         for number, run in enumerate(runs):
-            h = Host(session, fleet, run, number, agents, roll, timeout)
+            h = Host(session, fleet, run, number, agents, roll, timeout, frozenset(tags) - {tags[number]})
             try:
                 out.append(h.run_all())
             finally:
