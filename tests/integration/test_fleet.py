@@ -73,7 +73,8 @@ def test_a_malformed_or_foreign_message_is_dropped_and_counted_and_never_reaches
     sibling = process.run_tag(run, 2)  # the scenario's next run: its states are not foreign
     host = process.Host(session, "t", run, 0, ["f1"], process.Roll(session, "t"), siblings=frozenset({sibling}))
     key, tag, zero = keys.states("t-leader"), process.run_tag(run, 0), [0.0] * 9
-    for where, junk in ((key, encode(AgentStatesMsg(0, _batch(zero)), sibling)), (key, b"\xc1"), (key, msgpack.packb({"v": 1, "type": "agent-states", "run": tag, "seq": 0})),
+    for where, junk in ((key, encode(AgentStatesMsg(0, _batch(zero)), sibling)), (key, b"\xc1"),
+                        (key, msgpack.packb({"v": 1, "type": "agent-states", "run": tag, "seq": 0})),
                         (key, encode(AgentStatesMsg(0, _batch([0.0, 0.0, float("nan"), *zero[3:]])), tag)),
                         (key, encode(AgentStatesMsg(0, _batch(zero)), process.run_tag(run, 1))),
                         (key, encode(AgentStatesMsg(0, _batch(zero, zero)), tag)),  # two states for one agent
