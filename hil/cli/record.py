@@ -220,6 +220,7 @@ def _record(args: argparse.Namespace, conf, name: str, fleet: bool, sinks: list)
                 done.acquire()
             if not args.runs:
                 threading.Event().wait()
+            tap.settle()
         finally:
             tap.close()
     finally:

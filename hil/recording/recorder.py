@@ -150,6 +150,7 @@ class Tap:
                  on_figures: Callable[[], object] = lambda: None, fleet: bool = False):
         self.sinks, self.on_figures = sinks, on_figures
         self.ends = RunEnds(name, fleet)
+        self.last_arrival = time.monotonic()
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._thread = threading.Thread(target=self._drain, name="hil-record", daemon=True)
         self._thread.start()
@@ -159,7 +160,16 @@ class Tap:
         self._subscribers = [session.declare_subscriber(key, self._arrive) for key in wanted]
 
     def _arrive(self, sample: zenoh.Sample) -> None:
+        self.last_arrival = time.monotonic()
         self._queue.put(Record(str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
+
+    def settle(self, quiet: float = 0.5, most: float = 5.0) -> None:
+        """Go on listening until nothing has arrived for ``quiet`` [s] (at most ``most`` [s]): each key
+        has its own subscriber, and what a run sent last on one key (its last trace batch) may come
+        in after what ends it on another (its summary)."""
+        deadline = time.monotonic() + most
+        while (wait := self.last_arrival + quiet - time.monotonic()) > 0 and time.monotonic() < deadline:
+            time.sleep(min(wait, max(0.0, deadline - time.monotonic())))
 
     def _drain(self) -> None:
         while (record := self._queue.get()) is not None:
