@@ -337,9 +337,9 @@ def launch(conf: zenoh.Config, endpoint: str, fleet: str, runs: list[FleetRun], 
     cond = threading.Condition()
 
     def on_summary(sample: zenoh.Sample) -> None:
-        summary, _ = unpack(sample.payload.to_bytes(), FollowerSummary)
-        if summary is None or summary.fleet != fleet or not isinstance(summary.agent.get("id"), str):
-            return  # malformed, or a fleet whose id starts with this one's
+        summary = own_summary(fleet, str(sample.key_expr), sample.payload.to_bytes())
+        if summary is None:
+            return
         with cond:
             got[(summary.run, summary.agent["id"])] = summary.model_dump()
             cond.notify_all()
@@ -383,6 +383,16 @@ def launch(conf: zenoh.Config, endpoint: str, fleet: str, runs: list[FleetRun], 
         sub.undeclare()
         publisher.undeclare()
         close_session(session)
+
+
+def own_summary(fleet: str, key: str, payload: bytes) -> FollowerSummary | None:
+    """A follower's summary of fleet ``fleet`` put on its own agent's key; None if malformed, of a
+    fleet whose id starts with this one's, or in another agent's name (access control lets a host
+    put only its own agents' summary keys, and the key, not the body, says whose it is)."""
+    summary, _ = unpack(payload, FollowerSummary)
+    if summary is None or summary.fleet != fleet or not isinstance(agent := summary.agent.get("id"), str):
+        return None
+    return summary if key == keys.summary(f"{fleet}-{agent}") else None
 
 
 def merged(run: FleetRun, summaries: list[dict], processes: int) -> dict:

@@ -25,7 +25,6 @@ from hil.mobile.sim import RunResult
 from hil.protocol import messages
 from hil.protocol.control import (
     FleetRecord,
-    FollowerSummary,
     RobotSummary,
     RunDescribed,
     RunEnded,
@@ -193,7 +192,7 @@ def fleet(records: list[Record], name: str) -> tuple[Scenario, list[dict], list[
     again from its followers' recorded summaries (as ``hil fleet run`` merges them), and what is
     missing for the runs left out."""
     from hil.consensus.fleet import follower_id
-    from hil.consensus.process import merged
+    from hil.consensus.process import merged, own_summary
     from hil.scenarios import FLEET, load
 
     described = [f for r in records if kind(r.key) == "telemetry/fleet" and (f := unpack(r.payload, FleetRecord)[0])]
@@ -203,8 +202,8 @@ def fleet(records: list[Record], name: str) -> tuple[Scenario, list[dict], list[
     scenario = load(about.scenario, about.overrides, mode=about.mode, zetas=about.zetas, kinds=[FLEET])
     parts: dict[tuple[int, str], dict] = {}
     for r in records:
-        if kind(r.key) == "telemetry/summary" and (s := unpack(r.payload, FollowerSummary)[0]) and s.fleet == name:
-            parts[(s.run, s.agent.get("id"))] = s.model_dump()
+        if kind(r.key) == "telemetry/summary" and (s := own_summary(name, r.key, r.payload)):
+            parts[(s.run, s.agent["id"])] = s.model_dump()
     out, missing, complete = [], [], []
     for n, run in enumerate(scenario.runs):
         ids = [follower_id(i) for i in range(run.graph.size)]

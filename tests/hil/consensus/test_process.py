@@ -6,6 +6,7 @@ import dataclasses
 from hil import scenarios
 from hil.consensus import process
 from hil.protocol import keys
+from hil.protocol.control import FollowerSummary, pack
 
 
 def test_agents_are_one_per_process_or_dealt_in_runs_of_consecutive_agents():
@@ -36,3 +37,13 @@ def test_a_run_s_tag_changes_with_its_number_and_its_configuration():
     assert tag == process.run_tag(run, 0) and 0 <= tag < 2 ** 48
     assert tag != process.run_tag(run, 1)
     assert tag != process.run_tag(dataclasses.replace(run, seed=run.seed + 1), 0)
+
+
+def test_a_summary_counts_only_on_its_own_agent_s_key():
+    """Access control lets a host put only its own agents' summary keys: the key, not the body, says
+    whose summary it is (a host cannot hand in another follower's figures)."""
+    mine = pack(FollowerSummary(fleet="F", run=0, agent={"id": "f2"}, links=[], dropped={}))
+    assert process.own_summary("F", keys.summary("F-f2"), mine).agent["id"] == "f2"
+    assert process.own_summary("F", keys.summary("F-f1"), mine) is None  # f1's host, in f2's name
+    assert process.own_summary("G", keys.summary("F-f2"), mine) is None  # another fleet's
+    assert process.own_summary("F", keys.summary("F-f2"), b"\xc1") is None
