@@ -8,10 +8,11 @@ states k in one msgpack ``AgentStatesMsg`` on ``hil/<group>/states``, the group 
 own group's key only, so a key vouches for the agents whose states it carries). It then waits for
 state k of every agent its followers listen to, passes them through their links' netem and steps.
 Since state k depends only on what came before step k, any split of the agents over processes
-gives the numbers of ``hil sim``. States that have not come after 0.5 s are asked for from the
-other groups' histories (``hil/<group>/history``), so that a subscription declared late loses
-nothing. Before each run every host waits until every agent of the run has been in a group whose
-liveliness token ``hil/<group>/alive/run<N>`` was up; after it, each follower's figures go to
+gives the numbers of ``hil sim``. States that have not come after 0.5 s are asked for from
+their groups' histories (``hil/<group>/history``; every group's before any message of theirs has
+come), so that a subscription declared late loses nothing. Before each run every host waits
+until every agent of the run has been in a group whose liveliness token
+``hil/<group>/alive/run<N>`` was up; after it, each follower's figures go to
 ``hil/F-<agent>/telemetry/summary``, and the host keeps answering history queries until every
 agent's group has had its ``alive/end<N>`` token up (one token per host: with one per agent, a
 host of 500 agents once left with the last 197 of its end tokens never seen by the other host).
@@ -140,6 +141,7 @@ class Host:
         self._tables: dict[int, np.ndarray] = {}  # step -> the needed agents' states received for it
         self._got: dict[int, set[str]] = {}  # step -> whose states are in its table
         self._senders: dict[str, tuple[int, list[int], list[int], set[str]] | None] = {}  # by group: see _sender
+        self._group_of: dict[str, str] = {}  # a needed agent's group, once a message of it has come
         self._sent: list[bytes] = []  # this group's message of every step so far (its history)
         self._taken = 0  # the steps whose tables the followers have taken
         self._cond = threading.Condition()
@@ -169,6 +171,7 @@ class Host:
         sender = None
         if agents is not None and set(agents) <= self._column.keys():
             wanted = [(n, a) for n, a in enumerate(agents) if a in self._needed]
+            self._group_of.update((a, group) for _, a in wanted)
             sender = (len(agents), [n for n, _ in wanted], [self._slot[self._column[a]] for _, a in wanted],
                       {a for _, a in wanted})
         if len(self._senders) > 4096:  # groups from elsewhere: do not keep them all
@@ -241,8 +244,15 @@ class Host:
             if time.monotonic() > deadline:
                 raise FleetFailed(f"fleet {self.fleet!r} run {self.number}: no state {k} from {', '.join(missing)} "
                                   f"in {self.timeout:g} s")
-            for reply in self.session.get(keys.history(keys.fleet_agents(self.fleet)),
-                                          payload=pack(HistoryQuery(k=k)), timeout=ASK_AFTER):
+            self._ask(k, missing)
+
+    def _ask(self, k: int, missing: list[str]) -> None:
+        """Ask the groups of the ``missing`` agents for their states of step k: those groups' own
+        histories when this host has heard from them all, every group's otherwise."""
+        known = {self._group_of[a] for a in missing if a in self._group_of}
+        targets = sorted(known) if all(a in self._group_of for a in missing) else [keys.fleet_agents(self.fleet)]
+        for group in targets:
+            for reply in self.session.get(keys.history(group), payload=pack(HistoryQuery(k=k)), timeout=ASK_AFTER):
                 if reply.ok is not None:
                     self._on_states(str(reply.ok.key_expr), reply.ok.payload.to_bytes())
 

@@ -11,7 +11,7 @@ import zenoh
 from hil import scenarios
 from hil.cli.common import free_port
 from hil.consensus import process
-from hil.protocol import keys
+from hil.protocol import keys, messages
 from hil.protocol.messages import AgentStatesMsg, encode
 from tests.integration.conftest import hil
 from tests.waiting import until
@@ -98,5 +98,36 @@ def test_a_state_published_before_its_listener_subscribed_is_fetched_from_the_hi
     assert follower._tables == {}
     table = follower._await(2)  # asked for, after 0.5 s
     assert tuple(table[:, 0]) == tuple(np.reshape(process.leader_state(run, 2), 9))
+    follower.close()
+    leader.close()
+
+
+class _Asking:
+    """A session that notes the key of every query it sends."""
+
+    def __init__(self, session):
+        self.session, self.asked = session, []
+
+    def get(self, key, **kwargs):
+        self.asked.append(key)
+        return self.session.get(key, **kwargs)
+
+    def __getattr__(self, name):
+        return getattr(self.session, name)
+
+
+def test_a_late_state_is_asked_of_its_own_group_once_that_group_has_been_heard(session):
+    run = _short_run()
+    roll = process.Roll(session, "g")
+    leader = process.Host(session, "g", run, 0, ["leader"], roll)
+    follower = process.Host(session, "g", run, 0, ["f1"], roll)
+    leader._publish(0, leader._states(0))
+    until(lambda: 0 in follower._tables, 10, "the leader's state 0 at the follower")
+    missed = messages.encode(AgentStatesMsg(1, leader._states(1).T.astype("<f8").tobytes()), process.run_tag(run, 0))
+    leader._sent.append(missed)  # in the leader's history, never put: the follower missed it
+    follower.session = _Asking(session)
+    table = follower._await(1)
+    assert tuple(table[:, 0]) == tuple(np.reshape(process.leader_state(run, 1), 9))
+    assert follower.session.asked == [keys.history("g-leader")]  # not every group's
     follower.close()
     leader.close()
