@@ -34,8 +34,8 @@ def register(sub) -> None:
     fhost.add_argument("--agents", type=common.agents, required=True, metavar="IDS",
                        help="comma-separated agent ids: leader, f1, f2, ...")
     _options(fhost)
-    fhost.add_argument("--json", action="store_true", help="print the figures of this host's followers in every "
-                       "run (agents, links, dropped_messages) as one JSON object")
+    common.json_option(fhost, "print the figures of this host's followers in every run (agents, links, "
+                       "dropped_messages) as one JSON object")
     common.zenoh_client(fhost, role="robot-{fleet}-{agents[0]}")
     fleet.set_defaults(func=cmd_fleet, agent=True)
 

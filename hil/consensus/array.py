@@ -16,16 +16,15 @@ What stays per follower, in Python, because it is per follower by nature:
   ``Sensor`` integrates its plant between its SIPs);
 - the noise-robust trigger forms (each follower's ``TriggerRule``); ``thesis`` is J > 0 on the array.
 
-A follower that diverges (hil.consensus.fleet.diverged) stays where it stopped, as there; where
-the per-agent code would raise on a non-finite number, the array carries it and the follower
-diverges at the bound check.
+A follower that diverges (hil.consensus.fleet.diverged) stays where it stopped, as there, also
+where the per-agent code raises in the middle of a step (``FollowerArray.step``); one whose state
+is no longer finite goes on publishing its last finite state, where that code raised out of the run.
 """
 
 from __future__ import annotations
 
 import functools
 from collections.abc import Sequence
-from typing import NamedTuple
 
 import numpy as np
 
@@ -35,20 +34,22 @@ from hil.consensus.fleet import (
     FleetRun,
     FollowerRun,
     FollowerTrace,
+    LinkMsg,
     agent_figures,
+    extrapolated,
     follower_id,
     leader_state,
 )
+from hil.control.backstepping import wrap  # numpy's remainder on an array, Python's % on a float
 from hil.control.models import rk4
+from hil.control.references import RefSample
 from hil.control.sampling import delay_steps
 from netem.spec import parse
 
-TWO_PI = 2.0 * np.pi
 
-
-def wrap(angle: np.ndarray) -> np.ndarray:
-    """hil.control.backstepping.wrap on an array: angles [rad] to [-pi, pi)."""
-    return np.remainder(angle + np.pi, TWO_PI) - np.pi
+def leader_column(run: FleetRun, k: int) -> np.ndarray:
+    """The leader's state at step k as a ``(9, 1)`` column of a step's table of states."""
+    return np.reshape(leader_state(run, k), (9, 1))
 
 
 class FollowerArray:
@@ -155,7 +156,7 @@ class FollowerArray:
             return
         t = k * self.run.dt
         for (n, c, _, col), channel in zip(self.links, self._channels):
-            channel.offer(_Sent(k, table[:, col]), t)
+            channel.offer(LinkMsg(k, table[:, col]), t)
             for msg in channel.due(t):
                 if msg.seq > self._held_seq[n, c]:
                     self._held[:, n, c], self._held_seq[n, c], self._have[n, c] = msg.state, msg.seq, True
@@ -180,7 +181,7 @@ class FollowerArray:
         self.alive = alive & ~out
 
     # ---- the law (6.4)-(6.22) -----------------------------------------------------------------
-    def _reference(self, heading: np.ndarray) -> tuple[list, list, list]:
+    def _reference(self, heading: np.ndarray) -> tuple[Sequence, Sequence, Sequence]:
         """virtual_reference on columns: r_i, its rate and acceleration (lists of 3 arrays)."""
         h, d, valid, di = self._held, self._dsrc, self._valid, self._di
         sums = None
@@ -208,9 +209,7 @@ class FollowerArray:
         raised |= np.isinf(x[2])  # math.cos of the heading in the law
         rq, rdq, rddq = self._reference(x[2])
         if run.compensation == "predictor":
-            tau = run.tau
-            rq = [a + tau * b + 0.5 * tau * tau * c for a, b, c in zip(rq, rdq, rddq)]
-            rdq = [b + tau * c for b, c in zip(rdq, rddq)]
+            rq, rdq, _ = extrapolated(RefSample(tuple(rq), tuple(rdq), tuple(rddq)), run.tau)
         u, z1, z2, z2g = self._law(x, rq, rdq, rddq)
         e0, e1 = u[0] - self.u_et[0], u[1] - self.u_et[1]
         c1w, c2 = self._c1w, run.c2
@@ -251,7 +250,7 @@ class FollowerArray:
                 failed[n] = True
         return fire, failed
 
-    def _law(self, x: np.ndarray, rq: list, rdq: list, rddq: list):
+    def _law(self, x: np.ndarray, rq: Sequence, rdq: Sequence, rddq: Sequence):
         """AdaptiveBackstepping.control (known parameters, the feed-forward on) against r_i, with
         the compensation's eta and the coupling w_i^2 of law.py: (u, Z1, Z2, Z2^T G)."""
         run, (e1, e2) = self.run, (self._eta1, self._eta2)
@@ -423,13 +422,6 @@ ARITHMETIC = (OverflowError, ValueError, ZeroDivisionError)  # what Follower.ste
 def _overflows(v: np.ndarray) -> np.ndarray:
     """Where Python's ``v ** 2`` raises OverflowError: v finite, its square not."""
     return np.isfinite(v) & np.isinf(v * v)
-
-
-class _Sent(NamedTuple):
-    """A sender's state of step ``seq`` on a link (a column of that step's table)."""
-
-    seq: int
-    state: np.ndarray
 
 
 def _plant_step(rhs, u: tuple, t: float, x: tuple, h: float) -> tuple:

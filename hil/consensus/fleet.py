@@ -22,7 +22,7 @@ import math
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Literal, NamedTuple
+from typing import Generic, Literal, NamedTuple, TypeVar
 
 import numpy as np
 
@@ -34,21 +34,26 @@ from hil.control.patrolbot import Sensor
 from hil.control.references import Circle, RefSample
 from hil.control.regularisation import TriggerForm
 from hil.control.sampling import delay_steps
+from hil.protocol import keys
 from netem.channel import Channel
 
 Mode = Literal["ca", "tt"]
 Compensation = Literal["eta", "predictor", "none"]
 
 Vec = tuple[float, ...]
-LEADER = "leader"
+LEADER = keys.LEADER_ID
 BOUND = 1e3  # a follower 1 km from the leader, or faster than 1 km/s (or 1000 rad/s), has diverged
 
 
-class LinkMsg(NamedTuple):
-    """An agent's state on a link at step ``seq``."""
+S = TypeVar("S")
+
+
+class LinkMsg(NamedTuple, Generic[S]):
+    """An agent's state on a link at step ``seq`` (an ``AgentState``; in hil.consensus.array its
+    column of the step's table of states)."""
 
     seq: int
-    state: AgentState
+    state: S
 
 
 @dataclass(frozen=True)
@@ -148,10 +153,10 @@ class Follower:
         self._delay = delay_steps(run.tau, run.dt)
         self._line: deque = deque()  # (step at which it reaches the plant, command)
         self._applied: Vec = (0.0, 0.0)  # u^ET(t - tau): what the plant has
-        self.held: dict[str, LinkMsg] = {}  # the latest state from each neighbour (and the leader)
+        self.held: dict[str, LinkMsg[AgentState]] = {}  # the latest state from each neighbour (and the leader)
         me = follower_id(self.index)
         senders = [LEADER] * run.graph.B[self.index] + [follower_id(j) for j in run.graph.neighbours(self.index)]
-        self.links = {s: run.link_channel(s, me) for s in senders}  # in-links, in link_ids' order
+        self.links = {s: run.link_channel(s, me) for s in senders}  # in-links, in graph.links()' order
         self.trace = FollowerTrace()
         self.diverged_at: int | None = None  # the step after which the state left BOUND
 
@@ -196,7 +201,7 @@ class Follower:
             x = rk4(self.run.robot.rhs, 0.0, x, u, self.run.dt)
         return x
 
-    def receive(self, sender: str, msg: LinkMsg) -> None:
+    def receive(self, sender: str, msg: LinkMsg[AgentState]) -> None:
         """A neighbour's state reached this follower: keep the newest."""
         held = self.held.get(sender)
         if held is None or msg.seq > held.seq:
@@ -248,8 +253,11 @@ class Follower:
     def figures(self, leader: Sequence[Vec]) -> tuple[dict, list[dict]]:
         """This follower's figures (an entry of ``agents``) and its in-links' (of ``links``), given
         the leader's path over the run."""
+        run, i, tr = self.run, self.index, self.trace
+        _, second = metrics.max_by_half(tr.t, [place_error(run, i, x, q0) for x, q0 in zip(tr.x, leader)], run.T)
         links = [(sender, c.offered, c.delivered, sum(c.dropped.values())) for sender, c in self.links.items()]
-        return follower_figures(self.run, self.index, self.trace, self.x, self.diverged_at, links, leader)
+        return agent_figures(run, i, tr.events, second, metrics.l2_norm(tr.u), tr.clamped, tr.j_positive, self.x,
+                             self.diverged_at, links)
 
 
 @dataclass
@@ -278,22 +286,13 @@ class FollowerRun:
     trace: FollowerTrace
 
 
-def follower_figures(run: FleetRun, i: int, trace: FollowerTrace, x: Sequence[float], diverged_at: int | None,
-                     links: Sequence[tuple[str, int, int, int]], leader: Sequence[Vec]) -> tuple[dict, list[dict]]:
-    """Follower i's figures (an entry of ``agents``) and its in-links' (of ``links``), from its
-    trace, its final state x, the step after which it diverged (None) and its in-links'
-    (sender, transmissions, delivered, dropped), given the leader's path over the run."""
-    err = [place_error(run, i, xk, q0) for xk, q0 in zip(trace.x, leader)]
-    _, second = metrics.max_by_half(trace.t, err, run.T)
-    return agent_figures(run, i, trace.events, second, metrics.l2_norm(trace.u), trace.clamped, trace.j_positive, x,
-                         diverged_at, links)
-
-
 def agent_figures(run: FleetRun, i: int, events: list[int], max_err_second_half: float, l2_u: float, clamped: int,
                   j_positive: int, x: Sequence[float], diverged_at: int | None,
                   links: Sequence[tuple[str, int, int, int]]) -> tuple[dict, list[dict]]:
-    """``follower_figures`` from the figures of follower i's trace (its events' steps, its largest
-    error [m] over the run's second half, L2(u) [N m]) and its counts."""
+    """Follower i's figures (an entry of ``agents``) and its in-links' (of ``links``), from its
+    trace's figures (its events' steps, its largest error [m] over the run's second half, L2(u)
+    [N m]), its counts, its final state x, the step after which it diverged (None) and its
+    in-links' (sender, transmissions, delivered, dropped)."""
     _, iet_mean, iet_max = metrics.iet_stats(events, run.dt)
     end = run.steps if diverged_at is None else diverged_at
     agent = {
@@ -340,11 +339,11 @@ class FleetResult:
 def simulate(run: FleetRun) -> FleetResult:
     """Run the fleet in-process over per-link netem channels, in the lockstep schedule, its
     followers stepped together (hil.consensus.array)."""
-    from hil.consensus.array import FollowerArray  # built on this module's definitions
+    from hil.consensus.array import FollowerArray, leader_column  # built on this module's definitions
 
     followers = FollowerArray(run, range(run.graph.size))
     for k in range(run.steps):
-        table = np.concatenate([np.reshape(leader_state(run, k), (9, 1)), followers.states(k)], axis=1)
+        table = np.concatenate([leader_column(run, k), followers.states(k)], axis=1)
         followers.take(k, table)
         followers.step(k)
     path = leader_path(run)
@@ -379,10 +378,6 @@ def diverged(x: Sequence[float], leader_q: Sequence[float], bound: float = BOUND
     faster than ``bound`` [m/s, rad/s]."""
     return not (all(math.isfinite(v) for v in x) and math.hypot(x[0] - leader_q[0], x[1] - leader_q[1]) < bound
                 and abs(x[3]) < bound and abs(x[4]) < bound)
-
-
-def link_ids(graph: LeaderFollowerGraph) -> list[tuple[str, str]]:
-    return [(LEADER if s is None else follower_id(s), follower_id(r)) for s, r in graph.links()]
 
 
 def place_error(run: FleetRun, i: int, x: Sequence[float], leader_q: Sequence[float]) -> float:

@@ -35,11 +35,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import zenoh
 
-from hil.consensus.array import FollowerArray
-from hil.consensus.fleet import LEADER, FleetRun, figures, follower_id, leader_path, leader_state
+from hil.consensus.array import FollowerArray, leader_column
+from hil.consensus.fleet import LEADER, FleetRun, figures, follower_id, leader_path
 from hil.protocol import keys, messages
 from hil.protocol.control import FleetRecord, FollowerSummary, HistoryQuery, pack, unpack
-from hil.protocol.messages import AGENT_STATE_BYTES, AgentStatesMsg
+from hil.protocol.messages import AgentStatesMsg
 from hil.transport.zenoh_session import close_session, matched, open_session
 
 log = logging.getLogger("hil.fleet")
@@ -64,7 +64,7 @@ def agent_ids(run: FleetRun) -> list[str]:
 
 def agent_ids_order(agent: str) -> int:
     """An agent's place in ``agent_ids``."""
-    return 0 if agent == LEADER else int(agent[1:])
+    return keys.follower_number(agent) or 0
 
 
 class Roll:
@@ -202,11 +202,12 @@ class Host:
             return
         if msg is None:
             return self._drop(reason, key)
-        if len(msg.states) != size * AGENT_STATE_BYTES:
+        carried = messages.agent_states(msg.states, size)
+        if carried is None:
             return self._drop("misshapen field", key)
         if msg.seq >= self.run.steps:
             return self._drop("sequence number", key)
-        states = np.frombuffer(msg.states, "<f8").reshape(size, 9)[positions].T
+        states = carried[positions].T
         with self._cond:
             if msg.seq >= self._taken:  # not a step already taken
                 table = self._tables.setdefault(msg.seq, np.zeros((9, len(self._slot))))
@@ -258,7 +259,7 @@ class Host:
 
     def _states(self, k: int) -> np.ndarray:
         """This group's states at k, ``(9, agents)``: the leader's (if hosted), then the followers'."""
-        parts = [np.reshape(leader_state(self.run, k), (9, 1))] if self.agents[0] == LEADER else []
+        parts = [leader_column(self.run, k)] if self.agents[0] == LEADER else []
         if self.followers:
             parts.append(self.followers.states(k))
         return np.concatenate(parts, axis=1)

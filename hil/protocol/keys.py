@@ -85,6 +85,9 @@ def states(group: str) -> str:
     return f"hil/{group}/states"
 
 
+LEADER_ID = "leader"  # a fleet's leader, among its followers f1, f2, ...
+
+
 def fleet_group(fleet: str, agents: list[str]) -> str:
     """The id of a group of fleet ``fleet``'s agents (those one host runs), as a key chunk that
     names them: ``<fleet>-`` and, joined by ``+``, ``leader`` and runs of followers ``fA..fB`` or
@@ -135,9 +138,6 @@ def follower_number(agent: str) -> int | None:
     digits = agent[1:]
     ok = agent[:1] == "f" and digits.isdigit() and digits.isascii() and digits[0] != "0"
     return int(digits) if ok else None
-
-
-LEADER_ID = "leader"
 
 
 def valid_id(robot: str) -> bool:

@@ -206,7 +206,7 @@ def problem(msg, kind: type[Message]) -> str | None:
     if isinstance(msg, HeartbeatMsg):
         return None
     if isinstance(msg, AgentStatesMsg):
-        return _agent_states_problem(msg.states)
+        return states_problem(msg.states)
     vectors: tuple[tuple[Vec, int], ...]
     if not _whole(msg.cfg, 1):
         return "misshapen field"
@@ -220,11 +220,19 @@ def problem(msg, kind: type[Message]) -> str | None:
     return None if all(map(math.isfinite, values)) else "non-finite number"
 
 
-def _agent_states_problem(states: object) -> str | None:
-    """Why AgentStatesMsg.states is not whole agents' finite states, or None."""
+def states_problem(states: object) -> str | None:
+    """Why ``states`` is not AgentStatesMsg.states, whole agents' finite states, or None."""
     if not isinstance(states, bytes) or not states or len(states) % AGENT_STATE_BYTES:
         return "misshapen field"
     return None if np.isfinite(np.frombuffer(states, "<f8")).all() else "non-finite number"
+
+
+def agent_states(states: bytes, count: int) -> np.ndarray | None:
+    """Valid AgentStatesMsg.states as a ``(count, 9)`` array (a view); None if they are not ``count``
+    agents' (the group its key names)."""
+    if len(states) != count * AGENT_STATE_BYTES:
+        return None
+    return np.frombuffer(states, "<f8").reshape(count, 9)
 
 
 def rejection(msg, kind: type[Message], last_seq: int | None) -> str | None:

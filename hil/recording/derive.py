@@ -15,7 +15,6 @@ from dataclasses import dataclass
 from typing import TypeGuard
 
 import msgpack
-import numpy as np
 from foxglove import messages as fox
 
 from hil.control.backstepping import wrap
@@ -127,9 +126,8 @@ class Derivation:
 
 class FleetDerivation:
     """Raw messages of fleet ``fleet`` in, each agent's pose (``/<fleet>-<agent>/pose``) out, from
-    its host's states (``AgentStatesMsg``):
-    state k of a run at the run's epoch + k dt, the epoch being when the launcher's ``FleetRecord`` came in
-    (each run after the previous one's end)."""
+    its host's states (``AgentStatesMsg``): state k of a run at the run's epoch + k dt, the epoch
+    being when the launcher's ``FleetRecord`` came in (each run after the previous one's end)."""
 
     def __init__(self, fleet: str):
         self.fleet = fleet
@@ -156,13 +154,11 @@ class FleetDerivation:
         body = unpacked_map(record.payload) or {}
         at, states = self._time(body), body.get("states")
         agents = keys.group_agents(self.fleet, record.key.split("/")[1]) if what == "states" else None
-        if at is None or agents is None or not isinstance(states, bytes) or messages.problem(
-                messages.AgentStatesMsg(0, states), messages.AgentStatesMsg) or (
-                len(states) != len(agents) * messages.AGENT_STATE_BYTES):
+        if at is None or agents is None or not isinstance(states, bytes) or messages.states_problem(states) or (
+                table := messages.agent_states(states, len(agents))) is None:
             return []  # garbled, or states of agents the key does not name
-        poses = np.frombuffer(states, "<f8").reshape(len(agents), 9)[:, :3].tolist()
         stamp = _stamp(at)
-        return [(f"/{self.fleet}-{a}/pose", _pose(stamp, q), at) for a, q in zip(agents, poses)]
+        return [(f"/{self.fleet}-{a}/pose", _pose(stamp, q), at) for a, q in zip(agents, table[:, :3].tolist())]
 
 
 def _clock_of(runs: dict[int, RunClock], body: dict) -> RunClock | None:

@@ -10,7 +10,7 @@ import zenoh
 
 from hil import scenarios
 from hil.cli.common import free_port
-from hil.consensus import process
+from hil.consensus import fleet, process
 from hil.protocol import keys, messages
 from hil.protocol.messages import AgentStatesMsg, encode
 from tests.integration.conftest import hil
@@ -97,7 +97,7 @@ def test_a_state_published_before_its_listener_subscribed_is_fetched_from_the_hi
     follower = process.Host(session, "h", run, 0, ["f1"], roll)
     assert follower._tables == {}
     table = follower._await(2)  # asked for, after 0.5 s
-    assert tuple(table[:, 0]) == tuple(np.reshape(process.leader_state(run, 2), 9))
+    assert tuple(table[:, 0]) == tuple(np.reshape(fleet.leader_state(run, 2), 9))
     follower.close()
     leader.close()
 
@@ -127,7 +127,7 @@ def test_a_late_state_is_asked_of_its_own_group_once_that_group_has_been_heard(s
     leader._sent.append(missed)  # in the leader's history, never put: the follower missed it
     follower.session = _Asking(session)
     table = follower._await(1)
-    assert tuple(table[:, 0]) == tuple(np.reshape(process.leader_state(run, 1), 9))
+    assert tuple(table[:, 0]) == tuple(np.reshape(fleet.leader_state(run, 1), 9))
     assert follower.session.asked == [keys.history("g-leader")]  # not every group's
     follower.close()
     leader.close()
