@@ -136,8 +136,8 @@ class FollowerArray:
             self.seen[:] = self.x
         with np.errstate(all="ignore"):
             out = self._agent_state(self.seen, self.applied)
-        self._published = np.where(np.isfinite(out).all(axis=0), out, self._published)
-        return self._published.copy()
+        self._published = np.where(np.isfinite(out).all(axis=0), out, self._published)  # a new array every step
+        return self._published
 
     def _agent_state(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """hil.consensus.law.agent_state on columns."""
