@@ -5,6 +5,7 @@ distribution, loss random / state / gemodel, duplicate, reorder with gap, rate, 
 written as netem writes them (``netem.spec.parse``). docs/netem.md has the semantics.
 """
 
+import hil  # noqa: F401  (hil.native decides first whether the compiled netem.channel is used)
 from netem.channel import Channel, combined_stats
 from netem.spec import Spec, SpecError, parse
 

@@ -164,8 +164,8 @@ def combined_stats(channels: list[Channel]) -> dict:
     """What a run's channels of one direction did together (one per configuration version;
     ``spec`` lists their specs in order, ``|``-separated)."""
     d = [x for c in channels for x in c.delays]
-    mean = sum(d) / len(d) if d else None
-    std = math.sqrt(sum((x - mean) ** 2 for x in d) / len(d)) if mean is not None else None
+    mean = sum(d, 0.0) / len(d) if d else None
+    std = math.sqrt(sum(((x - mean) ** 2 for x in d), 0.0) / len(d)) if mean is not None else None
     p50, p99 = percentiles(d)
 
     def ms(x: float | None) -> float | None:

@@ -651,12 +651,11 @@ _TWIN_PAYLOADS = st.one_of(
 _TWIN_STEPS = st.lists(st.tuples(st.builds(Packet, _TWIN_NUMBERS, _TWIN_PAYLOADS),
                                  st.one_of(st.floats(0.0, 0.1), st.sampled_from([0.0, 0.02, 2.5]))),
                        max_size=25)
-_TWIN = ArcosTwin(TwinAdapter(VelocityRobot(), (0.0, 0.0, 0.0)), sip_cycle=0.02, watchdog=2.0, now=0.0)
 
 
 def _connected() -> ArcosTwin:
-    """A twin after ARIA's sequence: SYNC0, SYNC1, SYNC2, OPEN(1), ENABLE(1)."""
-    twin = copy.deepcopy(_TWIN)
+    """A new twin after ARIA's sequence: SYNC0, SYNC1, SYNC2, OPEN(1), ENABLE(1)."""
+    twin = ArcosTwin(TwinAdapter(VelocityRobot(), (0.0, 0.0, 0.0)), sip_cycle=0.02, watchdog=2.0, now=0.0)
     for number, arg in ((0, None), (1, None), (2, None), (P.OPEN, 1), (P.ENABLE, 1)):
         [packet] = Receiver().feed(P.command(number, arg), 0.0)
         twin.handle(packet, 0.0)

@@ -9,6 +9,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 # lowest first; packages within a layer do not import each other
 LAYERS = [
+    ["hil.native"],
     ["netem"],
     ["hil.errors", "hil.tables"],
     ["hil.control"],

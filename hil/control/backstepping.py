@@ -25,18 +25,25 @@ import math
 import operator
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, overload
 
 from hil.control.models import RobotModel
 from hil.control.references import RefSample
+
+if TYPE_CHECKING:
+    import numpy as np
 
 Vec = tuple[float, ...]
 ZERO3 = (0.0, 0.0, 0.0)
 ZERO2 = (0.0, 0.0)
 
 
-def wrap(angle: float) -> float:
-    """Angle [rad] wrapped to [-pi, pi)."""
+@overload
+def wrap(angle: float) -> float: ...
+@overload
+def wrap(angle: np.ndarray) -> np.ndarray: ...
+def wrap(angle: Any) -> Any:  # Any: compiled, it takes the fleet's arrays too (hil/native.py)
+    """Angle [rad] wrapped to [-pi, pi), or an array of them."""
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
@@ -148,6 +155,7 @@ class AdaptiveBackstepping:
     projection_steps: int = field(default=0, init=False)
 
     def __post_init__(self) -> None:
+        self.projection_steps = 0
         self._theta_nominal = tuple(self.theta_hat)
         self._p_nominal = tuple(self.p_hat)
 
@@ -177,8 +185,8 @@ class AdaptiveBackstepping:
         th = self.theta_hat
         h0, h1 = self.model.h(self.p_hat)
         c, s = math.cos(q[2]), math.sin(q[2])
-        b0 = g.c2[0] * z2[0] - ad[0] + coupling * (c * z1[0] + s * z1[1]) + sum(map(operator.mul, r0, th)) - h0
-        b1 = g.c2[1] * z2[1] - ad[1] + coupling * z1[2] + sum(map(operator.mul, r1, th)) - h1
+        b0 = g.c2[0] * z2[0] - ad[0] + coupling * (c * z1[0] + s * z1[1]) + sum(map(operator.mul, r0, th), 0.0) - h0
+        b1 = g.c2[1] * z2[1] - ad[1] + coupling * z1[2] + sum(map(operator.mul, r1, th), 0.0) - h1
         g11, g12, g21, g22 = self.g_hat()
         det = g11 * g22 - g12 * g21
         u = (-(g22 * b0 - g12 * b1) / det, -(-g21 * b0 + g11 * b1) / det)
@@ -221,4 +229,4 @@ class AdaptiveBackstepping:
 
 def error_form(err: TrackingErrors, c1: Vec, c2: Vec) -> float:
     """W = Z1^T C1 Z1 + Z2^T C2 Z2, the quadratic form of (4.33) / (5.34)."""
-    return sum(c * z * z for c, z in zip(c1, err.z1)) + sum(c * z * z for c, z in zip(c2, err.z2))
+    return sum((c * z * z for c, z in zip(c1, err.z1)), 0.0) + sum((c * z * z for c, z in zip(c2, err.z2)), 0.0)

@@ -1,0 +1,124 @@
+"""The hot modules compiled to C with mypyc, and the rule that they are used only while they match.
+
+``scripts/setup`` compiles the modules of ``MODULES`` in place (``native.build()``): each gets a
+compiled build beside its source (``*.cpython-311-*.so``), and ``hil/_native.json`` records the hash of
+every source it was compiled from. The arithmetic is the same, term for term: a compiled run gives
+the numbers of a pure-Python run bit for bit (tests/hil/test_native.py), only faster
+(docs/performance.md).
+
+Rules
+-----
+- Importing any of the project's packages first calls ``use()``. It keeps the compiled builds only if
+  every listed source still has the hash it was compiled from. Otherwise, and whenever
+  ``HIL_PURE_PYTHON=1`` is set, the listed modules are loaded from their sources, all of them
+  together: a compiled module calls the others of its build directly, so they are used as one build
+  or not at all. An edited source is therefore never shadowed by a stale build; it runs as Python,
+  with one warning on stderr, until ``scripts/setup`` compiles again.
+- A build that fails (no C compiler, say) leaves the modules pure Python; ``scripts/setup`` says so
+  and goes on. ``status()`` tells which case holds, and the benchmarks print it.
+- What compiled code asks of these modules (mypyc enforces the annotations at run time): a class's
+  methods cannot be replaced on an instance, nor its instances deep-copied; a dataclass field with
+  ``init=False`` is set in ``__post_init__``; a ``sum`` of floats starts at ``0.0``; an argument
+  has its annotated type (numpy arrays go only where the annotation admits them).
+- Profiling with cProfile needs ``HIL_PURE_PYTHON=1``: compiled functions are not Python frames.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.abc
+import importlib.machinery
+import importlib.util
+import json
+import os
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+STAMP = ROOT / "hil" / "_native.json"
+GROUP = "hil._native"  # the compiled build's shared library: hil/_native__mypyc.*.so
+MODULES = (
+    "hil.control.models",
+    "hil.control.references",
+    "hil.control.backstepping",
+    "hil.control.compensator",
+    "hil.transport.base",
+    "hil.transport.lockstep",
+    "netem.channel",
+    "robot_agent.agent",
+    "robot_agent.adapters.twin",
+    "controller_agent.agent",
+)
+
+
+def source(module: str) -> Path:
+    """The Python source of one of ``MODULES``."""
+    return ROOT.joinpath(*module.split(".")).with_suffix(".py")
+
+
+def compiled(module: str) -> Path | None:
+    """The compiled build of one of ``MODULES`` beside its source, if there is one."""
+    for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+        path = source(module).with_suffix(suffix)
+        if path.exists():
+            return path
+    return None
+
+
+def _hashes() -> dict[str, str]:
+    return {m: hashlib.sha256(source(m).read_bytes()).hexdigest() for m in MODULES}
+
+
+def status() -> str:
+    """``compiled`` (the builds are used), ``pure`` (none built, or ``HIL_PURE_PYTHON=1``) or
+    ``stale: <modules>`` (built from sources that have changed since; run as Python)."""
+    if os.environ.get("HIL_PURE_PYTHON") == "1" or all(compiled(m) is None for m in MODULES):
+        return "pure"
+    try:
+        stamped = json.loads(STAMP.read_text())
+    except (OSError, ValueError):
+        stamped = {}
+    changed = [m for m, h in _hashes().items() if stamped.get(m) != h or compiled(m) is None]
+    return f"stale: {', '.join(changed)}" if changed else "compiled"
+
+
+class _Sources(importlib.abc.MetaPathFinder):
+    """Finds the listed modules' Python sources ahead of their compiled builds."""
+
+    def find_spec(self, name, path=None, target=None):
+        return importlib.util.spec_from_file_location(name, source(name)) if name in MODULES else None
+
+
+_decided = False
+
+
+def use() -> None:
+    """Decide once per process whether the compiled builds are used (the rules above)."""
+    global _decided
+    if _decided:
+        return
+    _decided = True
+    state = status()
+    if state == "compiled":
+        return
+    sys.meta_path.insert(0, _Sources())
+    if state.startswith("stale"):
+        print(f"hil: running pure Python: compiled builds older than their sources ({state[7:]}); "
+              "scripts/setup compiles them again", file=sys.stderr)
+
+
+def build() -> None:
+    """Compile ``MODULES`` in place with mypyc and stamp their sources' hashes, unless the builds
+    there already match their sources."""
+    from mypyc.build import mypycify
+    from setuptools import setup
+
+    if status() == "compiled":
+        return
+    STAMP.unlink(missing_ok=True)
+    os.chdir(ROOT)
+    paths = [str(source(m).relative_to(ROOT)) for m in MODULES]
+    setup(name="zenoh-hil-native", ext_modules=mypycify(paths, group_name=GROUP, opt_level="3", debug_level="0"),
+          script_args=["--quiet", "build_ext", "--inplace"])
+    STAMP.write_text(json.dumps(_hashes(), indent=1) + "\n")
+
