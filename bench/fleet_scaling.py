@@ -8,7 +8,8 @@ For each: the real-time factor (simulated time / wall time) of ``hil sim`` in-pr
 ``hil fleet run`` over Zenoh on localhost with every agent in one process and with the agents in
 two processes (this machine has two cores). Figures from one run each: the machines are shared,
 so compare the ratios within a row. ``--json``: one JSON object, last, on one line:
-``{"runs": [{graph, followers, rtf_inprocess, rtf_zenoh_1proc, rtf_zenoh_2proc, same_figures}]}``.
+``{"native": ..., "runs": [{graph, followers, rtf_inprocess, rtf_zenoh_1proc, rtf_zenoh_2proc, same_figures}]}``,
+``native`` telling whether the hot modules ran compiled (hil/native.py's ``status()``).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from hil import native
 from hil.cli.common import progress
 from hil.consensus.graph import LeaderFollowerGraph
 
@@ -84,7 +86,7 @@ def main() -> None:
                              "rtf_zenoh_2proc": T / two, "same_figures": same})
                 bar.update(1)
     if args.json:
-        print(json.dumps({"runs": rows}))
+        print(json.dumps({"native": native.status(), "runs": rows}))
 
 
 if __name__ == "__main__":

@@ -8,6 +8,8 @@ Run: python bench/latency.py [--seconds 10] [--json]
    the robot, from the sampling instant of the step it answers to its arrival (both on the robot's
    clock): p50 / p99. This is sample, publish, controller wake-up, decode, control law, publish.
 Both are measured in this run, with the same session settings; the figure to quote is the ratio.
+``--json``: one JSON object, last, on one line: p50_ratio, p99_ratio, the four times [ms],
+commands, and ``native``: whether the hot modules ran compiled (hil/native.py's ``status()``).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import sys
 
 from pingpong import PERIOD, bare_rtts
 
+from hil import native
 from hil.control.metrics import percentiles
 
 
@@ -41,7 +44,8 @@ def main() -> None:
     print(f"ratio to the bare ping-pong: p50 {p50_ratio:.2f}, p99 {p99_ratio:.2f}")
     if args.json:
         print(json.dumps({"p50_ratio": p50_ratio, "p99_ratio": p99_ratio, "p50_ms": age["p50"], "p99_ms": age["p99"],
-                          "bare_p50_ms": bare50, "bare_p99_ms": bare99, "commands": age["n"]}))
+                          "bare_p50_ms": bare50, "bare_p99_ms": bare99, "commands": age["n"],
+                          "native": native.status()}))
 
 
 if __name__ == "__main__":

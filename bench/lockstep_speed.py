@@ -10,7 +10,8 @@ ratio. Then a bare back-to-back Zenoh ping-pong between two processes (bench/pin
 a lockstep step waits for its peer at least once, so ``step_per_rtt`` (the mean wall time of a step
 over Zenoh divided by the bare round trip's median) says how many round trips a step costs.
 ``--json``: one JSON object, last, on one line: rtf_zenoh and rtf_inprocess (over both runs),
-step_ms, bare_rtt_ms, step_per_rtt.
+step_ms, bare_rtt_ms, step_per_rtt; ``native``: whether the hot modules ran compiled
+(hil/native.py's ``status()``).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ import time
 
 from pingpong import bare_rtts
 
-from hil import scenarios
+from hil import native, scenarios
 from hil.mobile import sim
 
 
@@ -52,7 +53,8 @@ def main() -> None:
           f"{rtt_ms:.3f} ms (median); {step_ms / rtt_ms:.1f} round trips per step")
     if args.json:
         print(json.dumps({"rtf_zenoh": simulated / wall_zenoh, "rtf_inprocess": simulated / wall_local,
-                          "step_ms": step_ms, "bare_rtt_ms": rtt_ms, "step_per_rtt": step_ms / rtt_ms}))
+                          "step_ms": step_ms, "bare_rtt_ms": rtt_ms, "step_per_rtt": step_ms / rtt_ms,
+                          "native": native.status()}))
 
 
 if __name__ == "__main__":

@@ -9,7 +9,8 @@ Prints
 - how much faster plain Python floats evaluate the law's 2- and 3-vector algebra
   (tracking errors and alpha1-dot, eqs. 4.16-4.26) than the same algebra in numpy.
 Ratios are from one run on this machine; absolute times vary with the machine's load.
-``--json``: one JSON object, last, on one line: ``rtf`` (the median), ``rtf_best``, ``scenario``.
+``--json``: one JSON object, last, on one line: ``rtf`` (the median), ``rtf_best``, ``scenario``;
+``native``: whether the hot modules ran compiled (hil/native.py's ``status()``).
 The run is the scenario's controller-side run at zeta 0.8.
 """
 
@@ -23,7 +24,7 @@ import time
 
 import numpy as np
 
-from hil import scenarios
+from hil import native, scenarios
 from hil.control.backstepping import alpha1_dot, tracking_errors
 from hil.control.references import Lemniscate
 from hil.mobile import sim
@@ -87,7 +88,8 @@ def main() -> None:
     print(f"zeta sweep of {n} runs (60 s each): {secs:.2f} s wall")
     print(f"floats against numpy on the law's vector algebra: floats are {floats_over_numpy():.1f}x faster")
     if args.json:
-        print(json.dumps({"scenario": args.scenario, "rtf": statistics.median(rtf), "rtf_best": max(rtf)}))
+        print(json.dumps({"scenario": args.scenario, "rtf": statistics.median(rtf), "rtf_best": max(rtf),
+                          "native": native.status()}))
 
 
 if __name__ == "__main__":

@@ -15,7 +15,8 @@ Run: python bench/step_profile.py [inprocess] [lockstep] [realtime] [follower] [
 - ``follower``: cProfile of an in-process fleet (bench/fleet_scaling.py's ring of 64 followers):
   the time per follower-step and its share by module.
 cProfile sees only the main thread and adds a cost to every Python call: read the shares and the
-ratios, not the absolute times.
+ratios, not the absolute times. It sees no compiled function either, so this profiles the pure-Python
+build (``HIL_PURE_PYTHON=1``, hil/native.py), whatever ``scripts/setup`` compiled.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import argparse
 import collections
 import cProfile
 import math
+import os
 import pstats
 import subprocess
 import sys
@@ -33,7 +35,7 @@ from pathlib import Path
 
 from fleet_scaling import scenario
 
-from hil import scenarios
+from hil import native, scenarios
 from hil.cli.common import free_port
 from hil.consensus import fleet
 from hil.mobile import sim
@@ -193,6 +195,8 @@ def _wall(simulate, run) -> float:
 
 
 def main() -> None:
+    if native.status() != "pure":  # cProfile sees no compiled function (hil/native.py): profile the sources
+        os.execve(sys.executable, [sys.executable, *sys.argv], {**os.environ, "HIL_PURE_PYTHON": "1"})
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("what", nargs="*", help="inprocess, lockstep, realtime or follower (default: all four)")
     ap.add_argument("--top", type=int, default=12, help="rows per table (default 12)")

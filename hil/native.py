@@ -10,10 +10,11 @@ Rules
 -----
 - Importing any of the project's packages first calls ``use()``. It keeps the compiled builds only if
   every listed source still has the hash it was compiled from. Otherwise, and whenever
-  ``HIL_PURE_PYTHON=1`` is set, the listed modules are loaded from their sources, all of them
-  together: a compiled module calls the others of its build directly, so they are used as one build
-  or not at all. An edited source is therefore never shadowed by a stale build; it runs as Python,
-  with one warning on stderr, until ``scripts/setup`` compiles again.
+  ``HIL_PURE_PYTHON=1`` is set, every module of ours is loaded from its source: a compiled module
+  calls the others of its build directly, so they are used as one build or not at all, and a build
+  left by a module since taken off ``MODULES`` makes the builds stale too. An edited source is
+  therefore never shadowed by a stale build: it runs as Python, with one warning on stderr, until
+  ``scripts/setup`` compiles again.
 - A build that fails (no C compiler, say) leaves the modules pure Python; ``scripts/setup`` says so
   and goes on. ``status()`` tells which case holds, and the benchmarks print it.
 - What compiled code asks of these modules (mypyc enforces the annotations at run time): a class's
@@ -37,6 +38,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 STAMP = ROOT / "hil" / "_native.json"
 GROUP = "hil._native"  # the compiled build's shared library: hil/_native__mypyc.*.so
+PACKAGES = ("hil", "netem", "robot_agent", "controller_agent")
 MODULES = (
     "hil.control.models",
     "hil.control.references",
@@ -66,27 +68,44 @@ def compiled(module: str) -> Path | None:
 
 
 def _hashes() -> dict[str, str]:
-    return {m: hashlib.sha256(source(m).read_bytes()).hexdigest() for m in MODULES}
+    """The sources' hashes, this module's (the build's recipe) among them."""
+    return {m: hashlib.sha256(source(m).read_bytes()).hexdigest() for m in (*MODULES, __name__)}
+
+
+def _built() -> set[str]:
+    """Our modules with a compiled build on disk, the build's shared library (``GROUP``) included."""
+    out = set()
+    for package in PACKAGES:
+        for path in ROOT.joinpath(package).rglob("*.so"):
+            suffix = next(x for x in importlib.machinery.EXTENSION_SUFFIXES if path.name.endswith(x))
+            out.add(".".join(path.relative_to(ROOT).parts).removesuffix(suffix))
+    return out
 
 
 def status() -> str:
     """``compiled`` (the builds are used), ``pure`` (none built, or ``HIL_PURE_PYTHON=1``) or
-    ``stale: <modules>`` (built from sources that have changed since; run as Python)."""
-    if os.environ.get("HIL_PURE_PYTHON") == "1" or all(compiled(m) is None for m in MODULES):
+    ``stale: <modules>`` (built from sources that have changed since, or not built with the rest;
+    everything runs as Python)."""
+    built = _built()
+    if os.environ.get("HIL_PURE_PYTHON") == "1" or not built:
         return "pure"
     try:
         stamped = json.loads(STAMP.read_text())
     except (OSError, ValueError):
         stamped = {}
-    changed = [m for m, h in _hashes().items() if stamped.get(m) != h or compiled(m) is None]
+    changed = [m for m, h in _hashes().items() if stamped.get(m) != h or m not in built | {__name__}]
+    changed += sorted(built - set(MODULES) - {f"{GROUP}__mypyc"})
     return f"stale: {', '.join(changed)}" if changed else "compiled"
 
 
 class _Sources(importlib.abc.MetaPathFinder):
-    """Finds the listed modules' Python sources ahead of their compiled builds."""
+    """Finds our modules' Python sources ahead of any compiled build beside them (a module since
+    taken off ``MODULES`` may have left one)."""
 
     def find_spec(self, name, path=None, target=None):
-        return importlib.util.spec_from_file_location(name, source(name)) if name in MODULES else None
+        if name.partition(".")[0] not in PACKAGES or not source(name).is_file():
+            return None
+        return importlib.util.spec_from_file_location(name, source(name))
 
 
 _decided = False
@@ -103,7 +122,7 @@ def use() -> None:
         return
     sys.meta_path.insert(0, _Sources())
     if state.startswith("stale"):
-        print(f"hil: running pure Python: compiled builds older than their sources ({state[7:]}); "
+        print(f"hil: running pure Python: the compiled builds do not match their sources ({state[7:]}); "
               "scripts/setup compiles them again", file=sys.stderr)
 
 
@@ -116,9 +135,11 @@ def build() -> None:
     if status() == "compiled":
         return
     STAMP.unlink(missing_ok=True)
+    for old in (p for package in PACKAGES for p in ROOT.joinpath(package).rglob("*.so")):
+        old.unlink()
     os.chdir(ROOT)
     paths = [str(source(m).relative_to(ROOT)) for m in MODULES]
-    setup(name="zenoh-hil-native", ext_modules=mypycify(paths, group_name=GROUP, opt_level="3", debug_level="0"),
+    setup(name="zenoh-hil-native", ext_modules=mypycify(paths, group_name=GROUP, opt_level="1", debug_level="0"),
           script_args=["--quiet", "build_ext", "--inplace"])
     STAMP.write_text(json.dumps(_hashes(), indent=1) + "\n")
 

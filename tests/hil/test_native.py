@@ -23,12 +23,14 @@ def test_scripts_setup_compiled_every_hot_module_and_they_are_the_ones_imported(
 
 @pytest.fixture
 def tree(tmp_path, monkeypatch):
-    """A copy of the listed sources with a (dummy) compiled build beside each, and its stamp."""
-    for name in native.MODULES:
+    """A copy of the listed sources and of hil/native.py, a (dummy) compiled build beside each listed
+    one, and their stamp."""
+    for name in (*native.MODULES, "hil.native"):
         path = tmp_path.joinpath(*name.split(".")).with_suffix(".py")
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_bytes(native.source(name).read_bytes())
-        path.with_suffix(native.importlib.machinery.EXTENSION_SUFFIXES[0]).write_bytes(b"")
+        if name in native.MODULES:
+            path.with_suffix(native.importlib.machinery.EXTENSION_SUFFIXES[0]).write_bytes(b"")
     monkeypatch.setattr(native, "ROOT", tmp_path)
     monkeypatch.setattr(native, "STAMP", tmp_path / "stamp.json")
     monkeypatch.delenv("HIL_PURE_PYTHON", raising=False)
@@ -46,11 +48,23 @@ def test_an_edited_source_makes_the_builds_stale_and_names_it(tree):
     assert native.status() == "stale: hil.control.backstepping"
 
 
+def test_a_changed_recipe_makes_the_builds_stale(tree):
+    recipe = native.source("hil.native")
+    recipe.write_text(recipe.read_text().replace('opt_level="1"', 'opt_level="3"'))
+    assert native.status() == "stale: hil.native"
+
+
 def test_builds_without_a_stamp_or_with_one_missing_are_stale(tree):
     native.compiled("netem.channel").unlink()
     assert native.status() == "stale: netem.channel"
     native.STAMP.unlink()
-    assert native.status() == "stale: " + ", ".join(native.MODULES)
+    assert native.status() == "stale: " + ", ".join((*native.MODULES, "hil.native"))
+
+
+def test_a_build_of_a_module_not_listed_makes_the_builds_stale(tree):
+    stray = tree / "hil" / "transport" / f"zenoh_link{native.importlib.machinery.EXTENSION_SUFFIXES[0]}"
+    stray.write_bytes(b"")
+    assert native.status() == "stale: hil.transport.zenoh_link"
 
 
 def test_no_builds_or_the_environment_variable_mean_pure_python(tree, monkeypatch):
