@@ -27,7 +27,6 @@ Rules
 from __future__ import annotations
 
 import hashlib
-import importlib.abc
 import importlib.machinery
 import importlib.util
 import json
@@ -98,7 +97,7 @@ def status() -> str:
     return f"stale: {', '.join(changed)}" if changed else "compiled"
 
 
-class _Sources(importlib.abc.MetaPathFinder):
+class _Sources:  # a meta path finder (no importlib.abc: it would cost every process 18 ms)
     """Finds our modules' Python sources ahead of any compiled build beside them (a module since
     taken off ``MODULES`` may have left one)."""
 

@@ -15,17 +15,18 @@ def test_agents_run_through_a_router_and_status_lists_both(stop_all, tmp_path):
     stop_all.append(router)
     robot = start("robot", "--id", "via", *client)
     stop_all.append(robot)
-    ctrl = start("controller", "--id", "via", "--scenario", single_run(tmp_path, 8.0), "--json", *client)
+    ctrl = start("controller", "--id", "via", "--scenario", single_run(tmp_path, 12.0), "--json", *client)
     stop_all.append(ctrl)
     wait_running("via", ep)
-    r = hil("status", "--json", "--connect", ep)
-    assert r.returncode == 0, r.stderr
-    agents = {a["role"]: a for a in json.loads(r.stdout)["agents"] if a["id"] == "via"}
+    # both views at once, while the run lasts (one after the other, a loaded machine once saw it end)
+    as_json, as_table = start("status", "--json", "--connect", ep), start("status", "--connect", ep)
+    (out, err), (table, _) = as_json.communicate(timeout=60), as_table.communicate(timeout=60)
+    assert as_json.returncode == 0, err
+    agents = {a["role"]: a for a in json.loads(out)["agents"] if a["id"] == "via"}
     assert set(agents) == {"robot", "controller"}
     for a in agents.values():
         assert a["state"] == "running" and a["version"] == 1 and a["clock"] == "realtime", a
-    r = hil("status", "--connect", ep)
-    assert r.returncode == 0 and "via" in r.stdout and "controller" in r.stdout, r.stdout
+    assert as_table.returncode == 0 and "via" in table and "controller" in table, table
     _out, err = ctrl.communicate(timeout=60)
     assert ctrl.returncode == 0, err[-2000:]
 
