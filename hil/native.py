@@ -9,8 +9,9 @@ the numbers of a pure-Python run bit for bit (tests/hil/test_native.py), only fa
 Rules
 -----
 - Importing any of the project's packages first calls ``use()``. It keeps the compiled builds only if
-  every listed source still has the hash it was compiled from. Otherwise, and whenever
-  ``HIL_PURE_PYTHON=1`` is set, every module of ours is loaded from its source: a compiled module
+  every listed source still has the hash it was compiled from, and the compiler's options are
+  those it was compiled with. Otherwise, and whenever ``HIL_PURE_PYTHON=1`` is set, every module
+  of ours is loaded from its source: a compiled module
   calls the others of its build directly, so they are used as one build or not at all, and a build
   left by a module since taken off ``MODULES`` makes the builds stale too. An edited source is
   therefore never shadowed by a stale build: it runs as Python, with one warning on stderr, until
@@ -37,6 +38,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 STAMP = ROOT / "hil" / "_native.json"
 GROUP = "hil._native"  # the compiled build's shared library: hil/_native__mypyc.*.so
+OPT_LEVEL, DEBUG_LEVEL = "1", "0"  # mypycify's options (level 1: docs/performance.md, "Tried")
 PACKAGES = ("hil", "netem", "robot_agent", "controller_agent")
 MODULES = (
     "hil.control.models",
@@ -53,7 +55,7 @@ MODULES = (
 
 
 def source(module: str) -> Path:
-    """The Python source of one of ``MODULES``."""
+    """Where the Python source of our (non-package) module ``module`` is, or would be."""
     return ROOT.joinpath(*module.split(".")).with_suffix(".py")
 
 
@@ -67,8 +69,10 @@ def compiled(module: str) -> Path | None:
 
 
 def _hashes() -> dict[str, str]:
-    """The sources' hashes, this module's (the build's recipe) among them."""
-    return {m: hashlib.sha256(source(m).read_bytes()).hexdigest() for m in (*MODULES, __name__)}
+    """The sources' hashes, and the recipe's (as ``recipe``)."""
+    out = {m: hashlib.sha256(source(m).read_bytes()).hexdigest() for m in MODULES}
+    out["recipe"] = hashlib.sha256(f"{GROUP} {OPT_LEVEL} {DEBUG_LEVEL}".encode()).hexdigest()
+    return out
 
 
 def _built() -> set[str]:
@@ -92,7 +96,7 @@ def status() -> str:
         stamped = json.loads(STAMP.read_text())
     except (OSError, ValueError):
         stamped = {}
-    changed = [m for m, h in _hashes().items() if stamped.get(m) != h or m not in built | {__name__}]
+    changed = [m for m, h in _hashes().items() if stamped.get(m) != h or m not in built | {"recipe"}]
     changed += sorted(built - set(MODULES) - {f"{GROUP}__mypyc"})
     return f"stale: {', '.join(changed)}" if changed else "compiled"
 
@@ -138,7 +142,8 @@ def build() -> None:
         old.unlink()
     os.chdir(ROOT)
     paths = [str(source(m).relative_to(ROOT)) for m in MODULES]
-    setup(name="zenoh-hil-native", ext_modules=mypycify(paths, group_name=GROUP, opt_level="1", debug_level="0"),
+    setup(name="zenoh-hil-native", ext_modules=mypycify(paths, group_name=GROUP, opt_level=OPT_LEVEL,
+                                                        debug_level=DEBUG_LEVEL),
           script_args=["--quiet", "build_ext", "--inplace"])
     STAMP.write_text(json.dumps(_hashes(), indent=1) + "\n")
 

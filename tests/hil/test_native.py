@@ -23,14 +23,12 @@ def test_scripts_setup_compiled_every_hot_module_and_they_are_the_ones_imported(
 
 @pytest.fixture
 def tree(tmp_path, monkeypatch):
-    """A copy of the listed sources and of hil/native.py, a (dummy) compiled build beside each listed
-    one, and their stamp."""
-    for name in (*native.MODULES, "hil.native"):
+    """A copy of the listed sources, a (dummy) compiled build beside each, and their stamp."""
+    for name in native.MODULES:
         path = tmp_path.joinpath(*name.split(".")).with_suffix(".py")
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_bytes(native.source(name).read_bytes())
-        if name in native.MODULES:
-            path.with_suffix(native.importlib.machinery.EXTENSION_SUFFIXES[0]).write_bytes(b"")
+        path.with_suffix(native.importlib.machinery.EXTENSION_SUFFIXES[0]).write_bytes(b"")
     monkeypatch.setattr(native, "ROOT", tmp_path)
     monkeypatch.setattr(native, "STAMP", tmp_path / "stamp.json")
     monkeypatch.delenv("HIL_PURE_PYTHON", raising=False)
@@ -48,17 +46,16 @@ def test_an_edited_source_makes_the_builds_stale_and_names_it(tree):
     assert native.status() == "stale: hil.control.backstepping"
 
 
-def test_a_changed_recipe_makes_the_builds_stale(tree):
-    recipe = native.source("hil.native")
-    recipe.write_text(recipe.read_text().replace('opt_level="1"', 'opt_level="3"'))
-    assert native.status() == "stale: hil.native"
+def test_a_changed_recipe_makes_the_builds_stale(tree, monkeypatch):
+    monkeypatch.setattr(native, "OPT_LEVEL", "3")
+    assert native.status() == "stale: recipe"
 
 
 def test_builds_without_a_stamp_or_with_one_missing_are_stale(tree):
     native.compiled("netem.channel").unlink()
     assert native.status() == "stale: netem.channel"
     native.STAMP.unlink()
-    assert native.status() == "stale: " + ", ".join((*native.MODULES, "hil.native"))
+    assert native.status() == "stale: " + ", ".join((*native.MODULES, "recipe"))
 
 
 def test_a_build_of_a_module_not_listed_makes_the_builds_stale(tree):
