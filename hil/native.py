@@ -9,15 +9,17 @@ the numbers of a pure-Python run bit for bit (tests/hil/test_native.py), only fa
 Rules
 -----
 - Importing any of the project's packages first calls ``use()``. It keeps the compiled builds only if
-  every listed source still has the hash it was compiled from, and the compiler's options are
-  those it was compiled with. Otherwise, and whenever ``HIL_PURE_PYTHON=1`` is set, every module
+  every source of ours still has the hash it had when the compiler read it (the unlisted ones too:
+  compiled code relies on their annotations and may inline their constants), every listed module
+  and the build's shared library are built, and the compiler's options are those it was compiled
+  with. Otherwise, and whenever ``HIL_PURE_PYTHON=1`` is set, every module
   of ours is loaded from its source: a compiled module
   calls the others of its build directly, so they are used as one build or not at all, and a build
   left by a module since taken off ``MODULES`` makes the builds stale too. An edited source is
   therefore never shadowed by a stale build: it runs as Python, with one warning on stderr, until
   ``scripts/setup`` compiles again.
 - A build that fails (no C compiler, say) leaves the modules pure Python; ``scripts/setup`` says so
-  and goes on. ``status()`` tells which case holds, and the benchmarks print it.
+  and goes on (the tests then need ``HIL_PURE_PYTHON=1``). ``status()`` tells which case holds, and the benchmarks print it.
 - What compiled code asks of these modules (mypyc enforces the annotations at run time): a class's
   methods cannot be replaced on an instance, nor its instances deep-copied; a dataclass field with
   ``init=False`` is set in ``__post_init__``; a ``sum`` of floats starts at ``0.0``; an argument
@@ -68,11 +70,29 @@ def compiled(module: str) -> Path | None:
     return None
 
 
-def _hashes() -> dict[str, str]:
-    """The sources' hashes, and the recipe's (as ``recipe``)."""
-    out = {m: hashlib.sha256(source(m).read_bytes()).hexdigest() for m in MODULES}
+def _hashes(stamp: dict | None = None) -> dict[str, str]:
+    """The hash of every source of ours but this module's (the compiler reads the unlisted ones too:
+    their annotations, their constants), and of the build's options (as ``recipe``). A file whose
+    size and modification time are those of ``stamp`` keeps the hash the stamp gives it."""
+    stats, hashes = (stamp["stat"], stamp["hashes"]) if stamp else ({}, {})
+    out = {}
+    for package in PACKAGES:
+        for path in sorted(ROOT.joinpath(package).rglob("*.py")):
+            name = ".".join(path.relative_to(ROOT).with_suffix("").parts)
+            if name == __name__:
+                continue
+            st = path.stat()
+            if stats.get(name) == [st.st_size, st.st_mtime_ns] and name in hashes:
+                out[name] = hashes[name]
+            else:
+                out[name] = hashlib.sha256(path.read_bytes()).hexdigest()
     out["recipe"] = hashlib.sha256(f"{GROUP} {OPT_LEVEL} {DEBUG_LEVEL}".encode()).hexdigest()
     return out
+
+
+def _stat() -> dict[str, list[int]]:
+    return {".".join(p.relative_to(ROOT).with_suffix("").parts): [p.stat().st_size, p.stat().st_mtime_ns]
+            for package in PACKAGES for p in ROOT.joinpath(package).rglob("*.py")}
 
 
 def _built() -> set[str]:
@@ -89,15 +109,17 @@ def status() -> str:
     """``compiled`` (the builds are used), ``pure`` (none built, or ``HIL_PURE_PYTHON=1``) or
     ``stale: <modules>`` (built from sources that have changed since, or not built with the rest;
     everything runs as Python)."""
-    built = _built()
-    if os.environ.get("HIL_PURE_PYTHON") == "1" or not built:
+    built, lib = _built(), f"{GROUP}__mypyc"
+    if os.environ.get("HIL_PURE_PYTHON") == "1" or built <= {lib}:
         return "pure"
     try:
-        stamped = json.loads(STAMP.read_text())
-    except (OSError, ValueError):
-        stamped = {}
-    changed = [m for m, h in _hashes().items() if stamped.get(m) != h or m not in built | {"recipe"}]
-    changed += sorted(built - set(MODULES) - {f"{GROUP}__mypyc"})
+        stamp = json.loads(STAMP.read_text())
+        stamped, _ = stamp["hashes"], stamp["stat"]
+    except (OSError, ValueError, KeyError, TypeError):
+        stamp, stamped = None, {}
+    hashes = _hashes(stamp)
+    changed = sorted(m for m in hashes.keys() | stamped.keys() if stamped.get(m) != hashes.get(m))
+    changed += sorted((set(MODULES) | {lib}) - built) + sorted(built - set(MODULES) - {lib})
     return f"stale: {', '.join(changed)}" if changed else "compiled"
 
 
@@ -106,9 +128,13 @@ class _Sources:  # a meta path finder (no importlib.abc: it would cost every pro
     taken off ``MODULES`` may have left one)."""
 
     def find_spec(self, name, path=None, target=None):
-        if name.partition(".")[0] not in PACKAGES or not source(name).is_file():
+        if name.partition(".")[0] not in PACKAGES:
             return None
-        return importlib.util.spec_from_file_location(name, source(name))
+        if source(name).is_file():
+            return importlib.util.spec_from_file_location(name, source(name))
+        if name in _built():
+            raise ModuleNotFoundError(f"{name}: its source is gone, and its compiled build is stale")
+        return None
 
 
 _decided = False
@@ -125,7 +151,9 @@ def use() -> None:
         return
     sys.meta_path.insert(0, _Sources())
     if state.startswith("stale"):
-        print(f"hil: running pure Python: the compiled builds do not match their sources ({state[7:]}); "
+        names = state[7:].split(", ")
+        shown = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+        print(f"hil: running pure Python: the compiled builds do not match their sources ({shown}); "
               "scripts/setup compiles them again", file=sys.stderr)
 
 
@@ -137,6 +165,7 @@ def build() -> None:
 
     if status() == "compiled":
         return
+    hashes, stat = _hashes(), _stat()  # of the sources as the compiler reads them, not as they are after
     STAMP.unlink(missing_ok=True)
     for old in (p for package in PACKAGES for p in ROOT.joinpath(package).rglob("*.so")):
         old.unlink()
@@ -145,5 +174,5 @@ def build() -> None:
     setup(name="zenoh-hil-native", ext_modules=mypycify(paths, group_name=GROUP, opt_level=OPT_LEVEL,
                                                         debug_level=DEBUG_LEVEL),
           script_args=["--quiet", "build_ext", "--inplace"])
-    STAMP.write_text(json.dumps(_hashes(), indent=1) + "\n")
+    STAMP.write_text(json.dumps({"hashes": hashes, "stat": stat}, indent=1) + "\n")
 

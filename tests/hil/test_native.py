@@ -13,7 +13,7 @@ from hil import native
 PURE = os.environ.get("HIL_PURE_PYTHON") == "1"
 
 
-@pytest.mark.skipif(PURE, reason="HIL_PURE_PYTHON=1 asks for pure Python")
+@pytest.mark.skipif(PURE, reason="HIL_PURE_PYTHON=1 asks for pure Python (a machine without a C compiler)")
 def test_scripts_setup_compiled_every_hot_module_and_they_are_the_ones_imported():
     assert native.status() == "compiled"
     for name in native.MODULES:
@@ -23,16 +23,20 @@ def test_scripts_setup_compiled_every_hot_module_and_they_are_the_ones_imported(
 
 @pytest.fixture
 def tree(tmp_path, monkeypatch):
-    """A copy of the listed sources, a (dummy) compiled build beside each, and their stamp."""
-    for name in native.MODULES:
+    """A copy of the listed sources and of one unlisted one, a (dummy) compiled build beside each
+    listed one, the build's (dummy) shared library, and their stamp."""
+    suffix = native.importlib.machinery.EXTENSION_SUFFIXES[0]
+    for name in (*native.MODULES, "hil.control.sampling"):
         path = tmp_path.joinpath(*name.split(".")).with_suffix(".py")
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_bytes(native.source(name).read_bytes())
-        path.with_suffix(native.importlib.machinery.EXTENSION_SUFFIXES[0]).write_bytes(b"")
+        if name in native.MODULES:
+            path.with_suffix(suffix).write_bytes(b"")
+    (tmp_path / "hil" / f"_native__mypyc{suffix}").write_bytes(b"")
     monkeypatch.setattr(native, "ROOT", tmp_path)
     monkeypatch.setattr(native, "STAMP", tmp_path / "stamp.json")
     monkeypatch.delenv("HIL_PURE_PYTHON", raising=False)
-    native.STAMP.write_text(json.dumps(native._hashes()))
+    native.STAMP.write_text(json.dumps({"hashes": native._hashes(), "stat": native._stat()}))
     return tmp_path
 
 
@@ -46,6 +50,23 @@ def test_an_edited_source_makes_the_builds_stale_and_names_it(tree):
     assert native.status() == "stale: hil.control.backstepping"
 
 
+def test_an_edited_unlisted_source_makes_the_builds_stale_too(tree):
+    edited = native.source("hil.control.sampling")  # the compiled code reads its annotations
+    edited.write_text(edited.read_text() + "\n# an edit\n")
+    assert native.status() == "stale: hil.control.sampling"
+
+
+def test_a_rewritten_file_with_the_same_size_and_text_is_no_change(tree):
+    path = native.source("hil.control.models")
+    path.write_bytes(path.read_bytes())  # a new modification time (a checkout, say)
+    assert native.status() == "compiled"
+
+
+def test_a_missing_shared_library_makes_the_builds_stale(tree):
+    next((tree / "hil").glob("_native__mypyc*")).unlink()
+    assert native.status() == "stale: hil._native__mypyc"
+
+
 def test_a_changed_recipe_makes_the_builds_stale(tree, monkeypatch):
     monkeypatch.setattr(native, "OPT_LEVEL", "3")
     assert native.status() == "stale: recipe"
@@ -55,7 +76,8 @@ def test_builds_without_a_stamp_or_with_one_missing_are_stale(tree):
     native.compiled("netem.channel").unlink()
     assert native.status() == "stale: netem.channel"
     native.STAMP.unlink()
-    assert native.status() == "stale: " + ", ".join((*native.MODULES, "recipe"))
+    assert native.status() == "stale: " + ", ".join(
+        [*sorted((*native.MODULES, "hil.control.sampling", "recipe")), "netem.channel"])
 
 
 def test_a_build_of_a_module_not_listed_makes_the_builds_stale(tree):
@@ -83,6 +105,7 @@ def _sim(pure: bool, *args: str) -> tuple[dict, str]:
 
 
 @pytest.mark.long
+@pytest.mark.skipif(PURE, reason="HIL_PURE_PYTHON=1: nothing compiled to compare with")
 @pytest.mark.parametrize("args", [
     ("ch5-lemniscate", "--zeta", "0.5", "--set", "T=30"),
     ("ch4-circle", "--mode", "sc", "--set", "T=30"),
@@ -92,6 +115,5 @@ def _sim(pure: bool, *args: str) -> tuple[dict, str]:
 def test_compiled_and_pure_python_runs_give_the_same_numbers(args):
     pure, pure_file = _sim(True, *args)
     built, built_file = _sim(False, *args)
-    assert pure_file.endswith(".py")
-    assert PURE or not built_file.endswith(".py")
+    assert pure_file.endswith(".py") and not built_file.endswith(".py")
     assert built == pure
