@@ -19,7 +19,8 @@ Rules
   therefore never shadowed by a stale build: it runs as Python, with one warning on stderr, until
   ``scripts/setup`` compiles again.
 - A build that fails (no C compiler, say) leaves the modules pure Python; ``scripts/setup`` says so
-  and goes on (the tests then need ``HIL_PURE_PYTHON=1``). ``status()`` tells which case holds, and the benchmarks print it.
+  and goes on (the tests then need ``HIL_PURE_PYTHON=1``). ``status()`` tells which case holds,
+  and the benchmarks print it.
 - What compiled code asks of these modules (mypyc enforces the annotations at run time): a class's
   methods cannot be replaced on an instance, nor its instances deep-copied; a dataclass field with
   ``init=False`` is set in ``__post_init__``; a ``sum`` of floats starts at ``0.0``; an argument
