@@ -30,6 +30,7 @@ Rules
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.machinery
 import importlib.util
@@ -63,7 +64,7 @@ def source(module: str) -> Path:
 
 
 def compiled(module: str) -> Path | None:
-    """The compiled build of one of ``MODULES`` beside its source, if there is one."""
+    """The compiled build of our module ``module`` beside its source, if there is one."""
     for suffix in importlib.machinery.EXTENSION_SUFFIXES:
         path = source(module).with_suffix(suffix)
         if path.exists():
@@ -71,29 +72,24 @@ def compiled(module: str) -> Path | None:
     return None
 
 
-def _hashes(stamp: dict | None = None) -> dict[str, str]:
-    """The hash of every source of ours but this module's (the compiler reads the unlisted ones too:
-    their annotations, their constants), and of the build's options (as ``recipe``). A file whose
-    size and modification time are those of ``stamp`` keeps the hash the stamp gives it."""
-    stats, hashes = (stamp["stat"], stamp["hashes"]) if stamp else ({}, {})
-    out = {}
+def _sources(stamp: dict | None = None) -> dict[str, dict]:
+    """The state of every source of ours but this module's (the compiler reads the unlisted ones too:
+    their annotations, their constants): ``hashes``, with the build's options' as ``recipe``, and
+    ``stat`` (size and modification time). A file whose stat is the one in ``stamp`` keeps the hash
+    the stamp gives it, unread."""
+    known_stat, known_hash = (stamp["stat"], stamp["hashes"]) if stamp else ({}, {})
+    hashes, stats = {}, {}
     for package in PACKAGES:
         for path in sorted(ROOT.joinpath(package).rglob("*.py")):
             name = ".".join(path.relative_to(ROOT).with_suffix("").parts)
             if name == __name__:
                 continue
             st = path.stat()
-            if stats.get(name) == [st.st_size, st.st_mtime_ns] and name in hashes:
-                out[name] = hashes[name]
-            else:
-                out[name] = hashlib.sha256(path.read_bytes()).hexdigest()
-    out["recipe"] = hashlib.sha256(f"{GROUP} {OPT_LEVEL} {DEBUG_LEVEL}".encode()).hexdigest()
-    return out
-
-
-def _stat() -> dict[str, list[int]]:
-    return {".".join(p.relative_to(ROOT).with_suffix("").parts): [p.stat().st_size, p.stat().st_mtime_ns]
-            for package in PACKAGES for p in ROOT.joinpath(package).rglob("*.py")}
+            stats[name] = [st.st_size, st.st_mtime_ns]
+            same = known_stat.get(name) == stats[name] and name in known_hash
+            hashes[name] = known_hash[name] if same else hashlib.sha256(path.read_bytes()).hexdigest()
+    hashes["recipe"] = hashlib.sha256(f"{GROUP} {OPT_LEVEL} {DEBUG_LEVEL}".encode()).hexdigest()
+    return {"hashes": hashes, "stat": stats}
 
 
 def _built() -> set[str]:
@@ -115,10 +111,12 @@ def status() -> str:
         return "pure"
     try:
         stamp = json.loads(STAMP.read_text())
-        stamped, _ = stamp["hashes"], stamp["stat"]
-    except (OSError, ValueError, KeyError, TypeError):
-        stamp, stamped = None, {}
-    hashes = _hashes(stamp)
+    except (OSError, ValueError):
+        stamp = None
+    if not (isinstance(stamp, dict) and all(isinstance(stamp.get(k), dict) for k in ("hashes", "stat"))):
+        stamp = None  # a stamp of another shape is no stamp
+    stamped = stamp["hashes"] if stamp else {}
+    hashes = _sources(stamp)["hashes"]
     changed = sorted(m for m in hashes.keys() | stamped.keys() if stamped.get(m) != hashes.get(m))
     changed += sorted((set(MODULES) | {lib}) - built) + sorted(built - set(MODULES) - {lib})
     return f"stale: {', '.join(changed)}" if changed else "compiled"
@@ -133,20 +131,14 @@ class _Sources:  # a meta path finder (no importlib.abc: it would cost every pro
             return None
         if source(name).is_file():
             return importlib.util.spec_from_file_location(name, source(name))
-        if name in _built():
+        if compiled(name):
             raise ModuleNotFoundError(f"{name}: its source is gone, and its compiled build is stale")
         return None
 
 
-_decided = False
-
-
+@functools.cache
 def use() -> None:
     """Decide once per process whether the compiled builds are used (the rules above)."""
-    global _decided
-    if _decided:
-        return
-    _decided = True
     state = status()
     if state == "compiled":
         return
@@ -166,7 +158,7 @@ def build() -> None:
 
     if status() == "compiled":
         return
-    hashes, stat = _hashes(), _stat()  # of the sources as the compiler reads them, not as they are after
+    stamp = _sources()  # of the sources as the compiler reads them, not as they are after
     STAMP.unlink(missing_ok=True)
     for old in (p for package in PACKAGES for p in ROOT.joinpath(package).rglob("*.so")):
         old.unlink()
@@ -175,5 +167,5 @@ def build() -> None:
     setup(name="zenoh-hil-native", ext_modules=mypycify(paths, group_name=GROUP, opt_level=OPT_LEVEL,
                                                         debug_level=DEBUG_LEVEL),
           script_args=["--quiet", "build_ext", "--inplace"])
-    STAMP.write_text(json.dumps({"hashes": hashes, "stat": stat}, indent=1) + "\n")
+    STAMP.write_text(json.dumps(stamp, indent=1) + "\n")
 

@@ -155,7 +155,7 @@ class AdaptiveBackstepping:
     projection_steps: int = field(default=0, init=False)
 
     def __post_init__(self) -> None:
-        self.projection_steps = 0
+        self.projection_steps = 0  # compiled (hil/native.py), a dataclass leaves init=False fields unset
         self._theta_nominal = tuple(self.theta_hat)
         self._p_nominal = tuple(self.p_hat)
 

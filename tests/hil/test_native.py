@@ -36,7 +36,7 @@ def tree(tmp_path, monkeypatch):
     monkeypatch.setattr(native, "ROOT", tmp_path)
     monkeypatch.setattr(native, "STAMP", tmp_path / "stamp.json")
     monkeypatch.delenv("HIL_PURE_PYTHON", raising=False)
-    native.STAMP.write_text(json.dumps({"hashes": native._hashes(), "stat": native._stat()}))
+    native.STAMP.write_text(json.dumps(native._sources()))
     return tmp_path
 
 
