@@ -7,7 +7,7 @@ Run: python bench/step_profile.py [inprocess] [lockstep] [realtime] [follower] [
   of their own.
 - ``lockstep``: ``hil robot`` and ``hil controller`` each under cProfile, running the same runs in
   lockstep over Zenoh on loopback: the share of each agent's main thread spent waiting for its peer
-  (blocked on the transport's inbox), putting, decoding, and in the agent's own phases.
+  (blocked on the transport's FIFO), putting, decoding, and in the agent's own phases.
 - ``realtime``: the same agents in real time at 50 Hz and in lockstep (10 s runs): the mean time
   per call of the robot's sample and of the controller's taking of a state (what the
   state-to-command latency is made of), in real time against lockstep. In real time each call
@@ -43,10 +43,11 @@ from hil.mobile import sim
 ROOT = Path(__file__).resolve().parent.parent
 # main-thread functions of an agent in lockstep, by what they are
 LOCKSTEP_PARTS = {
-    "waiting for the peer": ("<method 'get' of '_queue.SimpleQueue' objects>",),
+    "waiting for the peer": ("<method 'recv' of 'builtins.Subscriber' objects>",),
     "putting (channel messages, ticks, trace batches)": ("<method 'put' of 'builtins.Publisher' objects>",),
     "decoding and validating": ("decode_folded",),
-    "the robot's sample": ("sample",), "the robot's actuate": ("actuate",), "the controller's step": ("step",),
+    "the robot's sample": ("sample",), "the robot's actuate": ("actuate",),
+    "the controller's receive": ("receive",), "the controller's advance": ("advance",),
 }
 
 

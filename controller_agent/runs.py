@@ -82,8 +82,7 @@ class TickPeer:
         self.active.transport.hand_over(self.tick_out, event.k, event.sent)
 
     def wait(self, event: lockstep.Await) -> None:
-        tick = self._wait(self.active.transport.wait_tick, self.tick_in, event.k)
-        self._wait(self.active.transport.wait_received, self.active.state_key, tick.sent)
+        self._wait(self.active.transport.wait_hand_over, self.tick_in, event.k)
 
     def _wait(self, fn, *args):
         return self.active.transport.wait_while(fn, *args, alive=self.robot.alive, timeout=self.robot.timeout,

@@ -191,6 +191,7 @@ class RobotNode:
             return self._refuse(request, f"the robot agent's safety timeout {self.safety_timeout:g} s is under "
                                          f"3 dt = {3 * desc.dt:g} s: the heartbeats could not keep up"
                                          f" (--safety-timeout)")
+        transport = None
         try:
             clock = RealtimeClock() if desc.clock == "realtime" else None
             ticks = {} if clock else {keys.tick(rid, "controller"): keys.cmd(rid)}
@@ -198,10 +199,12 @@ class RobotNode:
                 self.session, request.run, [keys.state(rid), keys.tick(rid, "robot")],
                 {keys.cmd(rid): (CommandMsg, desc.channel("ca"))}, ticks,
                 clock=clock.now if clock else None, timed=[keys.cmd(rid)] if clock else [],
-                beats=[keys.heartbeat(rid)] if clock else [])
+                beats=[keys.heartbeat(rid)] if clock else [], fifo=None if clock else keys.cmd(rid))
             adapter = self.adapter_for(desc)
             agent = RobotAgent(desc, adapter, transport, rid)
         except Exception as exc:  # the descriptor was valid, but the robot side cannot run it
+            if transport is not None:
+                transport.close()
             self._refuse(request, f"cannot start the run: {exc}")
             if isinstance(exc, RobotLost):
                 raise

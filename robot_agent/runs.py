@@ -108,9 +108,7 @@ class Watch:
 
 
 def begin(active: ActiveRun, watch: Watch, k: int) -> None:
-    """Step k's boundary: the trace so far goes out; an e-stop or a lost controller ends the run; a
-    committed change starts."""
-    active.stream.flush()
+    """Step k's boundary: an e-stop or a lost controller ends the run; a committed change starts."""
     watch.check(active)
     try:
         new = active.switch.boundary(k, alive=lambda: not (active.estop or watch.estopped()),
@@ -129,14 +127,15 @@ class TickPeer:
     def __init__(self, active: ActiveRun, watch: Watch, robot_id: str):
         self.active, self.watch = active, watch
         self.tick_out, self.tick_in = keys.tick(robot_id, "robot"), keys.tick(robot_id, "controller")
-        self.commands = keys.cmd(robot_id)
 
     def hand_over(self, event: lockstep.HandOver) -> None:
+        """Hand over, then let the trace so far go out while the controller steps (off the path a
+        step waits on)."""
         self.active.transport.hand_over(self.tick_out, event.k, event.sent)
+        self.active.stream.flush()
 
     def wait(self, event: lockstep.Await) -> None:
-        tick = self._wait(self.active.transport.wait_tick, self.tick_in, event.k)
-        self._wait(self.active.transport.wait_received, self.commands, tick.sent)
+        self._wait(self.active.transport.wait_hand_over, self.tick_in, event.k)
 
     def _wait(self, fn, *args):  # an e-stop also ends a wait for a silent controller
         return self.active.transport.wait_while(
@@ -197,6 +196,7 @@ def run_realtime(active: ActiveRun, watch: Watch, robot_id: str, safety_timeout:
         run_until(k * dt)
         if k:
             agent.record_input()
+        active.stream.flush()
         begin(active, watch, k)
         guard(clock.now())
         lateness.append(clock.now() - k * dt)

@@ -19,8 +19,23 @@ def run(robot: str) -> str:
 
 
 def tick(robot: str, role: str) -> str:
-    """Lockstep clock ticks of ``role`` (robot or controller)."""
-    return f"hil/{robot}/tick/{role}"
+    """Lockstep clock ticks of ``role`` (robot or controller): under that side's channel key
+    (``state/tick``, ``cmd/tick``), so that the peer takes both with one subscriber (``received``).
+    Whatever else is put under a channel key reaches that subscriber too (and is dropped there, or
+    refused by the access control, which lets the peer subscribe to the whole subtree)."""
+    if role not in ("robot", "controller"):
+        raise ValueError(f"role {role!r} is not robot or controller")
+    return f"{state(robot) if role == 'robot' else cmd(robot)}/tick"
+
+
+def received(channel: str) -> str:
+    """What a lockstep agent subscribes to for a channel key: the key and its sender's ticks."""
+    return f"{channel}/**"
+
+
+def wake(channel: str) -> str:
+    """Where a lockstep agent's waker puts its session-local deletes, under ``received(channel)``."""
+    return f"{channel}/wake"
 
 
 def summary(robot: str) -> str:

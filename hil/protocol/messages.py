@@ -114,6 +114,7 @@ CONTENT_REASONS = frozenset({"missing or extra field", "sequence number", "missh
 
 _BODY = {kind: tuple(f.name for f in fields(kind) if f.name != "version") for kind in WIRE_TYPES}
 _ENVELOPE = frozenset({"v", "type", "run"})
+_KEYS = {kind: _ENVELOPE.union(names) for kind, names in _BODY.items()}  # a kind's wire map's keys, bar tick
 FOLDS_TICK = (StateMsg, CommandMsg)  # the channel messages that may carry their sender's hand-over
 
 
@@ -124,10 +125,12 @@ def encode(msg, run: int, tick: int | None = None) -> bytes:
     message, whose sequence number is the phase's last: the hand-over a TickMsg(tick, seq + 1) would
     make, folded into the message it follows (an envelope field ``tick``, hil.transport.lockstep).
     """
-    head = {"v": msg.version, "type": WIRE_TYPES[type(msg)], "run": run}
+    wire = {"v": msg.version, "type": WIRE_TYPES[type(msg)], "run": run}
     if tick is not None:
-        head["tick"] = tick
-    return msgpack.packb({**head, **{name: getattr(msg, name) for name in _BODY[type(msg)]}})
+        wire["tick"] = tick
+    for name in _BODY[type(msg)]:
+        wire[name] = getattr(msg, name)
+    return msgpack.packb(wire)
 
 
 def decode(data: bytes, kind: type[Message], run: int):
@@ -153,15 +156,61 @@ def decode_folded(data: bytes, kind: type[Message], run: int):
         return None, "other run", None
     names, folded = _BODY[kind], "tick" in obj
     tick = obj.pop("tick", None)
-    if len(obj) != len(names) + 3 or not _ENVELOPE.union(names).issuperset(obj) or (
-            folded and kind not in FOLDS_TICK):
+    if len(obj) != len(names) + 3 or not _KEYS[kind].issuperset(obj) or (folded and kind not in FOLDS_TICK):
         return None, "missing or extra field", None
     if folded and not _whole(tick, 0):
         return None, "misshapen field", None
+    if (msg := _exact_wire(obj, kind)) is not None:
+        return msg, None, tick
     values: dict[str, Any] = {n: tuple(obj[n]) if isinstance(obj[n], list) else obj[n] for n in names}
     msg = kind(**values)
     reason = problem(msg, kind)
     return (None, reason, None) if reason else (msg, None, tick)
+
+
+# The fast paths of ``decode`` and ``problem``: a channel message whose every field has exactly the
+# type and shape a sender of ours gives it (ints for the counters, in range; floats, all finite, for
+# the reals; vectors of the right length) is valid. What they accept ``problem``'s full rules accept
+# too; anything else goes to those rules, which name what is wrong.
+
+def _finite_floats(xs: tuple) -> bool:
+    return all(map(float.__instancecheck__, xs)) and all(map(math.isfinite, xs))
+
+
+def _exact_state(seq, t, q, nu, cmd_seq, hold, cfg, vector: Any) -> bool:
+    """StateMsg's fields (its vectors of type ``vector``) as a sender of ours writes them."""
+    return (type(seq) is int and seq >= 0 and type(cmd_seq) is int and cmd_seq >= -1 and type(cfg) is int
+            and cfg >= 1 and type(q) is vector and len(q) == 3 and type(nu) is vector and len(nu) == 2
+            and _finite_floats((t, hold, *q, *nu)))
+
+
+def _exact_command(seq, t, u, theta_norm, g_norm, alpha1, state_seq, cfg, vector: Any) -> bool:
+    """CommandMsg's fields (its vectors of type ``vector``) as a sender of ours writes them."""
+    return (type(seq) is int and seq >= 0 and type(state_seq) is int and state_seq >= -1 and type(cfg) is int
+            and cfg >= 1 and type(u) is vector and len(u) == 2 and type(alpha1) is vector and len(alpha1) == 2
+            and _finite_floats((t, theta_norm, g_norm, *u, *alpha1)))
+
+
+def _exact_wire(o: dict, kind: type[Message]):
+    """The message of a decoded map with ``kind``'s fields if it takes a fast path, else None."""
+    if kind is StateMsg and _exact_state(o["seq"], o["t"], o["q"], o["nu"], o["cmd_seq"], o["hold"], o["cfg"], list):
+        return StateMsg(o["seq"], o["t"], tuple(o["q"]), tuple(o["nu"]), o["cmd_seq"], o["hold"], o["cfg"])
+    if kind is CommandMsg and _exact_command(o["seq"], o["t"], o["u"], o["theta_norm"], o["g_norm"], o["alpha1"],
+                                             o["state_seq"], o["cfg"], list):
+        return CommandMsg(o["seq"], o["t"], tuple(o["u"]), o["theta_norm"], o["g_norm"], tuple(o["alpha1"]),
+                          o["state_seq"], o["cfg"])
+    return None
+
+
+def _exact_message(m) -> bool:
+    """A message of ours, built by our agents, takes ``problem``'s fast path."""
+    kind = type(m)
+    if kind is StateMsg:
+        return m.version == SCHEMA_VERSION and _exact_state(m.seq, m.t, m.q, m.nu, m.cmd_seq, m.hold, m.cfg, tuple)
+    if kind is CommandMsg:
+        return m.version == SCHEMA_VERSION and _exact_command(m.seq, m.t, m.u, m.theta_norm, m.g_norm, m.alpha1,
+                                                              m.state_seq, m.cfg, tuple)
+    return False
 
 
 _REAL_TYPES = frozenset({int, float})
@@ -195,6 +244,8 @@ def problem(msg, kind: type[Message]) -> str | None:
     three, with ``decode``'s "missing or extra field", are CONTENT_REASONS: a message of the right
     type and run whose values are unusable.
     """
+    if type(msg) is kind and _exact_message(msg):
+        return None
     if not isinstance(msg, kind):
         return f"not a {kind.__name__}"
     if msg.version != SCHEMA_VERSION:

@@ -43,8 +43,8 @@ ENCODING = "msgpack"
 RAW: dict[str, tuple[str, Any]] = {
     "state": ("hil.StateMsg", messages.StateMsg),
     "cmd": ("hil.CommandMsg", messages.CommandMsg),
-    "tick/robot": ("hil.TickMsg", messages.TickMsg),
-    "tick/controller": ("hil.TickMsg", messages.TickMsg),
+    "state/tick": ("hil.TickMsg", messages.TickMsg),
+    "cmd/tick": ("hil.TickMsg", messages.TickMsg),
     "heartbeat": ("hil.HeartbeatMsg", messages.HeartbeatMsg),
     "telemetry/summary": ("hil.RobotSummary", RobotSummary | RunEnded),
     "telemetry/figures": ("hil.RunFigures", RunFigures),

@@ -7,8 +7,9 @@ Step k (t = k dt) of a run:
    also checks its peer and the e-stop);
 2. the robot samples and maybe sends a state (``sample(k)``), then hands over: ``HandOver(k, n)``
    says its phase of step k is done after it sent channel messages 0 .. n - 1;
-3. the controller waits for that hand-over and those messages (``Await(k)``), steps (``step(k)``:
-   takes the states due, updates, maybe sends a command) and hands over in turn;
+3. the controller waits for that hand-over and those messages (``Await(k)``), takes the states
+   due, updates and maybe sends a command (``receive(k)``), and hands over in turn; then it advances
+   its compensator or predictor over dt (``advance(k)``), which sends nothing, while the robot goes on;
 4. the robot waits for the controller's hand-over and its messages, applies the commands due and
    lets dt pass (``actuate(k)``).
 
@@ -54,11 +55,13 @@ class RobotSteps(Protocol):
 
 
 class ControllerSteps(Protocol):
-    """The controller agent's phase (controller_agent.agent.ControllerAgent)."""
+    """The controller agent's phases (controller_agent.agent.ControllerAgent)."""
 
     seq: int
 
-    def step(self, k: int) -> None: ...
+    def receive(self, k: int) -> None: ...
+
+    def advance(self, k: int) -> None: ...
 
 
 def robot_side(agent: RobotSteps, steps: int, begin: Callable[[int], None]) -> Iterator[Event]:
@@ -76,8 +79,12 @@ def controller_side(agent: ControllerSteps, steps: int, begin: Callable[[int], N
     for k in range(steps):
         begin(k)
         yield Await(k)
-        agent.step(k)
-        yield HandOver(k, agent.seq)
+        agent.receive(k)
+        sent = agent.seq
+        yield HandOver(k, sent)
+        agent.advance(k)
+        if agent.seq != sent:
+            raise RuntimeError(f"lockstep: the controller sent after its hand-over of step {k}")
 
 
 def in_process(robot: Iterator[Event], controller: Iterator[Event]) -> None:

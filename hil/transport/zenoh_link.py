@@ -1,10 +1,23 @@
 """The Zenoh transport: the same seam as ``InMemoryTransport``, over a real Zenoh session.
 
-Received payloads wait in one inbox (a SimpleQueue: the Zenoh callback only puts the bytes there),
-untouched, until the agent's thread takes them at a step boundary (``poll``, or a lockstep
-``wait_*``, which blocks on the inbox itself, no polling): there they are decoded and validated, counted and
-dropped if bad (each reason logged once), and the valid ones are offered to the key's netem
-channel. In lockstep a message's arrival time is its virtual send time (the ``t`` it carries), so
+Received payloads wait, untouched, until the agent's thread takes them at a step boundary
+(``poll``, or a wait): there they are decoded and validated, counted and dropped if bad (each
+reason logged once), and the valid ones are offered to the key's netem channel. They wait in one of
+two places:
+
+- the FIFO (``fifo``, lockstep): the one channel key a side waits on (the controller's states,
+  the robot's commands) has a subscriber on ``keys.received(key)`` with a FIFO handler, which
+  takes the key's messages and its sender's hand-overs (tick keys lie under their channel key,
+  hil.protocol.keys.tick). A wait blocks on that FIFO in the agent's thread: a message wakes it
+  directly, with no callback thread in between (docs/performance.md). A FIFO's ``recv`` has no
+  timeout, so a ``Waker`` thread puts a session-local delete on ``keys.wake(key)`` at the wait's
+  deadline (at most WAIT_SLICE ahead, where the waiting side then looks at its peer);
+- the inbox (a SimpleQueue: the Zenoh callback only puts the bytes there), for every other key,
+  and for every key in real time, whose waits end at instants of the agent's clock: a timed wait
+  on the inbox wakes the agent's own thread then, with no waker in between. A side with a FIFO
+  takes the inbox's payloads whenever it wakes.
+
+In lockstep a message's arrival time is its virtual send time (the ``t`` it carries), so
 netem's decisions do not depend on the wall clock; in real time it is the receiver's clock when the
 sample came in. Callback order never decides what the loop sees: due messages come out by
 sequence number. Each channel key's netem is a ``PhasedChannel``: a message goes through the
@@ -25,6 +38,8 @@ from __future__ import annotations
 
 import itertools
 import logging
+import math
+import os
 import queue
 import threading
 import time
@@ -34,13 +49,64 @@ from typing import Any
 
 import zenoh
 
-from hil.protocol import messages
+from hil.protocol import keys, messages
 from hil.protocol.messages import HeartbeatMsg, TickMsg
 from hil.transport import PhasedChannel
 from netem import Channel
 
 log = logging.getLogger(__name__)
-WAIT_SLICE = 0.2  # [s] how long a lockstep wait blocks before it looks at the peer's liveliness
+WAIT_SLICE = 0.2  # [s] how long a lockstep wait blocks at most before it looks at its deadline and its peer
+# samples the lockstep FIFO holds: a full one holds up Zenoh's receiving thread for the whole session
+# (BLOCK congestion control then holds up the sender), so it is far more than the one or two a step
+# brings; the agent empties it at every wait
+FIFO_CAPACITY = 4096
+
+
+class Waker:
+    """Wakes the thread blocked on a FIFO (whose ``recv`` has no timeout) at a deadline: a
+    session-local delete on ``key`` (``keys.wake``), carrying ``token``, once the monotonic clock
+    reaches the earliest deadline asked for. A wake can come after the wait that asked for it has
+    returned; the next wait then returns early, and its caller looks at the time and waits again.
+
+    A failed delete is logged and tried again at the next deadline; only ``close`` ends the thread.
+    """
+
+    def __init__(self, session: zenoh.Session, key: str):
+        self.key, self.token = key, os.urandom(8)
+        self._session = session
+        self._cond = threading.Condition()
+        self._deadline = math.inf  # [s] monotonic
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name="hil-waker", daemon=True)
+        self._thread.start()
+
+    def at(self, deadline: float) -> None:
+        """Wake at ``deadline`` (time.monotonic() [s]), or earlier if an earlier one is pending."""
+        with self._cond:
+            if deadline < self._deadline:
+                self._deadline = deadline
+                self._cond.notify()
+
+    def close(self) -> None:
+        with self._cond:
+            self._closed = True
+            self._cond.notify()
+        self._thread.join()
+
+    def _due(self) -> bool:
+        """Wait for the deadline; False once closed."""
+        with self._cond:
+            while not self._closed and (left := self._deadline - time.monotonic()) > 0:
+                self._cond.wait(min(left, threading.TIMEOUT_MAX))
+            self._deadline = math.inf
+            return not self._closed
+
+    def _run(self) -> None:
+        while self._due():  # the delete goes outside the lock: a full FIFO may hold it up
+            try:
+                self._session.delete(self.key, attachment=self.token, allowed_destination=zenoh.Locality.SESSION_LOCAL)
+            except Exception:  # the session is closing, or Zenoh refused: the wait's own time limit still holds
+                log.exception("the lockstep waker's delete on %s failed", self.key)
 
 
 class ZenohTransport:
@@ -56,15 +122,23 @@ class ZenohTransport:
     clock : the receiver's clock [s] in real time; None in lockstep
     timed : channel keys whose arrival ages (arrival on ``clock`` minus the t carried) are kept
     beats : received heartbeat keys (real time)
+    fifo : lockstep only: the received channel key whose samples, and its tick keys' (which lie
+        under it), this side's waits block on in its own thread (a FIFO handler); every other
+        key's payloads are taken at each wake. None: the waits block on the inbox, which every
+        key feeds.
     """
 
     def __init__(self, session: zenoh.Session, run: int, publish: list[str],
                  channels: dict[str, tuple[type[messages.Message], Channel]], ticks: dict[str, str] | None = None,
-                 clock: Callable[[], float] | None = None, timed: Sequence[str] = (), beats: Sequence[str] = ()):
+                 clock: Callable[[], float] | None = None, timed: Sequence[str] = (), beats: Sequence[str] = (),
+                 fifo: str | None = None):
+        ticks = ticks or {}
+        if fifo is not None:
+            _check_fifo(fifo, channels, ticks, beats, clock)
         self.run = run
         self.clock = clock
-        ticks = ticks or {}
         self._folded = {channel: tick for tick, channel in ticks.items()}  # channel key -> tick key
+        self._channel_of = dict(ticks)  # tick key -> channel key
         self._held: tuple[str, Any] | None = None  # lockstep: the phase's last channel message, not yet put
         self.channels = {key: PhasedChannel(channel) for key, (_, channel) in channels.items()}
         self._kinds = {key: kind for key, (kind, _) in channels.items()}
@@ -82,7 +156,14 @@ class ZenohTransport:
         self._marks: list[dict[str, Counter]] = [{key: Counter() for key in self.dropped}]
         self._publishers = {key: session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
                             for key in publish}
-        self._subscribers = [session.declare_subscriber(key, self._callback(key)) for key in self.dropped]
+        # lockstep: (channel key, the FIFO of its subscriber on keys.received(key), its waker)
+        self._fifo: tuple[str, Any, Waker] | None = None
+        if fifo is not None:
+            handler = session.declare_subscriber(keys.received(fifo), zenoh.handlers.FifoChannel(FIFO_CAPACITY))
+            self._fifo = (fifo, handler, Waker(session, keys.wake(fifo)))
+        inbox = [key for key in self.dropped if fifo is None or fifo not in (key, self._channel_of.get(key))]
+        self._subscribers: list[Any] = [*([self._fifo[1]] if self._fifo else []),
+                                        *(session.declare_subscriber(key, self._callback(key)) for key in inbox)]
 
     def _callback(self, key: str):
         put, clock = self._inbox.put, self.clock
@@ -134,13 +215,20 @@ class ZenohTransport:
         return self.channels[key].peek()
 
     def wait(self, timeout: float) -> None:
-        """Take what has arrived; if nothing had, block until a payload arrives or ``timeout`` [s]."""
+        """Take what has arrived; if nothing had, block until a payload arrives (with a FIFO: on its
+        keys) or ``timeout`` [s] has passed. With a FIFO it may also return early, on a wake asked
+        for by an earlier wait: the callers look at the time and wait again."""
         if self._drain():
             return
-        try:
-            self._handle(*self._inbox.get(timeout=min(max(0.0, timeout), threading.TIMEOUT_MAX)))
-        except queue.Empty:
-            return
+        if self._fifo is not None:
+            key, handler, waker = self._fifo
+            waker.at(time.monotonic() + timeout)
+            self._sample(key, handler.recv())
+        else:
+            try:
+                self._handle(*self._inbox.get(timeout=min(max(0.0, timeout), threading.TIMEOUT_MAX)))
+            except queue.Empty:
+                return
         self.take_all()
 
     def take_all(self) -> None:
@@ -148,29 +236,37 @@ class ZenohTransport:
         self._drain()
 
     def _drain(self) -> int:
-        """take_all; how many payloads there were."""
+        """take_all; how many samples there were (the FIFO's wakes among them)."""
         n = 0
-        while True:
-            try:
-                item = self._inbox.get_nowait()
-            except queue.Empty:
-                return n
-            self._handle(*item)
+        if self._fifo is not None:
+            key, handler, _ = self._fifo
+            while (sample := handler.try_recv()) is not None:
+                self._sample(key, sample)
+                n += 1
+        while not self._inbox.empty():
+            self._handle(*self._inbox.get_nowait())
             n += 1
+        return n
 
     def wait_received(self, key: str, count: int, timeout: float) -> bool:
         """Wait until messages 0 .. count - 1 of ``key`` have all come in (lockstep); False on timeout."""
         return self._wait_until(lambda: self._contiguous[key] >= count, timeout)
 
-    def wait_tick(self, key: str, k: int, timeout: float) -> TickMsg | None:
-        """Wait for the tick of step ``k`` on ``key``; None on timeout."""
-        ticks = self._ticks[key]
-        if not self._wait_until(lambda: k in ticks, timeout):
-            return None
+    def wait_hand_over(self, key: str, k: int, timeout: float) -> bool:
+        """Wait until the peer's hand-over of step ``k`` on tick key ``key`` (lockstep) and the channel
+        messages it counts have all come in; False on timeout. Hand-overs up to k are then taken."""
+        ticks, channel = self._ticks[key], self._channel_of[key]
+
+        def ready() -> bool:
+            tick = ticks.get(k)
+            return tick is not None and self._contiguous[channel] >= tick.sent
+
+        if not self._wait_until(ready, timeout):
+            return False
         self._tick_floor[key] = k
         for old in [j for j in ticks if j <= k]:
-            tick = ticks.pop(old)
-        return tick
+            del ticks[old]
+        return True
 
     def wait_while(self, wait: Callable, *args, alive: Callable[[], bool], timeout: float,
                    lost: Callable[[str], Exception]):
@@ -200,11 +296,15 @@ class ZenohTransport:
         return [later - earlier for earlier, later in itertools.pairwise(marks)]
 
     def close(self) -> None:
-        self._release()
-        for sub in self._subscribers:
-            sub.undeclare()
-        for pub in self._publishers.values():
-            pub.undeclare()
+        """Put the held message, undeclare everything, then stop the waker (whatever fails: the FIFO
+        goes first, so that a delete of the waker's held up by a full FIFO ends)."""
+        try:
+            self._release()
+        finally:
+            for entity in [*self._subscribers, *self._publishers.values()]:
+                entity.undeclare()
+            if self._fifo is not None:
+                self._fifo[2].close()
 
     def _wait_until(self, ready: Callable[[], bool], timeout: float) -> bool:
         deadline = time.monotonic() + timeout
@@ -215,6 +315,22 @@ class ZenohTransport:
                 return False
             self.wait(remaining)
         return True
+
+    def _sample(self, key: str, sample: zenoh.Sample) -> None:
+        """One sample of the lockstep FIFO of channel key ``key``: a payload of the key itself or of
+        its tick key, or its waker's delete (which carries the waker's token); anything else under
+        the key is dropped and counted on it."""
+        where = str(sample.key_expr)
+        if where == key or where == self._folded.get(key):
+            self._handle(where, None, sample.payload.to_bytes())
+        elif not self._woken(sample):
+            self._drop(key, "unexpected key")
+
+    def _woken(self, sample: zenoh.Sample) -> bool:
+        assert self._fifo is not None
+        waker = self._fifo[2]
+        return (str(sample.key_expr) == waker.key and sample.kind == zenoh.SampleKind.DELETE
+                and sample.attachment is not None and sample.attachment.to_bytes() == waker.token)
 
     def _handle(self, key: str, arrival: float | None, data: bytes) -> None:
         """Decode, validate and route one payload that arrived under ``key``."""
@@ -277,3 +393,18 @@ class ZenohTransport:
         if (key, reason) not in self._logged:
             self._logged.add((key, reason))
             log.warning("dropped a payload on %s: %s (counted; logged once per reason)", key, reason)
+
+
+def _check_fifo(fifo: str, channels: dict, ticks: dict[str, str], beats: Sequence[str], clock) -> None:
+    """ValueError unless ``fifo`` can be a lockstep FIFO: a received channel key in lockstep, its
+    tick keys under it, and no other received key under it (its payloads would come twice)."""
+    if clock is not None:
+        raise ValueError(f"fifo {fifo!r}: a FIFO is for lockstep, whose waits end at the peer's hand-over")
+    if fifo not in channels:
+        raise ValueError(f"fifo {fifo!r} is not a received channel key")
+    misplaced = [tick for tick, channel in ticks.items() if channel == fifo and not tick.startswith(f"{fifo}/")]
+    if misplaced:
+        raise ValueError(f"tick key {misplaced[0]!r} is not under its channel key {fifo!r}, whose FIFO takes it")
+    inside = [key for key in [*channels, *ticks, *beats] if key.startswith(f"{fifo}/") and ticks.get(key) != fifo]
+    if inside:
+        raise ValueError(f"key {inside[0]!r} lies under the FIFO's key {fifo!r} but is not its tick key")

@@ -118,7 +118,8 @@ def test_raw_channels_name_their_wire_fields_in_their_schema():
     schema = json.loads(data)
     assert name == "hil.StateMsg" and set(schema["required"]) == set(wire)
     assert set(schema["properties"]) == set(folded) == set(wire) | {"tick"}  # the hand-over is optional
-    assert "tick" not in json.loads(channels.raw_schema("hil/r1/tick/robot")[1])["properties"]
+    assert "tick" not in json.loads(channels.raw_schema("hil/r1/state/tick")[1])["properties"]
+    assert channels.raw_schema("hil/r1/cmd/tick")[0] == "hil.TickMsg"
     assert json.loads(channels.raw_schema("hil/r1/telemetry/trace")[1])["title"] == "TraceBatch"
     assert channels.raw_schema("hil/r1/something/else")[0] == "hil.Unknown"
 
@@ -150,7 +151,7 @@ def _decoded(kind, data: bytes):
 
 
 _KEYS = st.sampled_from(["hil/r1/state", "hil/r1/cmd", "hil/r1/telemetry/trace", "hil/r1/telemetry/descriptor",
-                         "hil/r1/telemetry/summary", "hil/r1/telemetry/figures", "hil/r1/tick/robot", "hil/r1/x",
+                         "hil/r1/telemetry/summary", "hil/r1/telemetry/figures", "hil/r1/state/tick", "hil/r1/x",
                          "hil/r1/telemetry/fleet", "hil/r1-f1/states", "hil/r1-leader+f1..f2/states"])
 _VALUES = st.one_of(st.none(), st.booleans(), st.integers(-(2**63), 2**63 - 1), st.floats(), st.text(max_size=5),
                     st.lists(st.floats(), max_size=3), st.binary(max_size=3 * 72))

@@ -21,25 +21,28 @@ class Controller:
     def __init__(self, log):
         self.log, self.seq = log, 0
 
-    def step(self, k):
-        self.log.append(("step", k))
+    def receive(self, k):
+        self.log.append(("receive", k))
         self.seq += 1
+
+    def advance(self, k):
+        self.log.append(("advance", k))
 
 
 def _begin(log, side):
     return lambda k: log.append((f"begin {side}", k))
 
 
-def test_in_process_orders_each_step_sample_step_actuate():
+def test_in_process_orders_each_step_sample_receive_advance_actuate():
     log = []
     robot = lockstep.robot_side(Robot(log), 3, _begin(log, "robot"))
     controller = lockstep.controller_side(Controller(log), 3, _begin(log, "controller"))
     lockstep.in_process(robot, controller)
     calls = [c for c in log if not c[0].startswith("begin")]
-    assert calls == [(name, k) for k in range(3) for name in ("sample", "step", "actuate")]
+    assert calls == [(name, k) for k in range(3) for name in ("sample", "receive", "advance", "actuate")]
     for k in range(3):  # each side begins step k before its first phase of it
         assert log.index(("begin robot", k)) < log.index(("sample", k))
-        assert log.index(("begin controller", k)) < log.index(("step", k))
+        assert log.index(("begin controller", k)) < log.index(("receive", k))
 
 
 def test_over_hands_over_what_was_sent_and_waits_where_the_schedule_says():
@@ -69,3 +72,28 @@ def test_a_side_that_ends_early_is_reported():
     short = lockstep.controller_side(Controller([]), 1, lambda k: None)
     with pytest.raises(RuntimeError, match="step 1"):
         lockstep.in_process(lockstep.robot_side(Robot([]), 2, lambda k: None), short)
+
+
+def test_the_controller_hands_over_before_it_advances_its_compensator():
+    """advance(k) sends nothing, so the robot need not wait for it (it runs while the robot actuates)."""
+    log = []
+
+    class Peer:
+        def hand_over(self, event):
+            log.append(("hand over", event.k))
+
+        def wait(self, event):
+            log.append(("await", event.k))
+
+    lockstep.over(lockstep.controller_side(Controller(log), 1, lambda k: None), Peer())
+    assert log == [("await", 0), ("receive", 0), ("hand over", 0), ("advance", 0)]
+
+
+def test_a_controller_that_sends_while_it_advances_is_refused():
+    class Sending(Controller):
+        def advance(self, k):
+            self.seq += 1  # a command the hand-over did not count
+
+    with pytest.raises(RuntimeError, match="sent after its hand-over of step 0"):
+        lockstep.in_process(lockstep.robot_side(Robot([]), 2, lambda k: None),
+                            lockstep.controller_side(Sending([]), 2, lambda k: None))

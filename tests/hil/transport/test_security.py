@@ -217,7 +217,8 @@ def test_each_role_may_send_only_its_own_messages():
                                                           "liveliness_query"}
     assert not [row for row in sent if row[1] in ("put", "delete") and row[0] in ("operator", "observer")]
     assert not _allowed("controller-r1", "put", "ingress", "hil/r1/state")
-    assert _allowed("controller-r1", "put", "egress", "hil/r1/state")  # it reads the state
+    assert _allowed("controller-r1", "put", "egress", "hil/r1/state/**")  # it reads the state and the ticks under it
+    assert _allowed("controller-r1", "declare_subscriber", "egress", "hil/r1/cmd/**")  # it hears the robot's subscriber
 
 
 def test_a_fleet_host_may_put_only_its_own_agents_keys_and_read_its_fleets():

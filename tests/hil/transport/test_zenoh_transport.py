@@ -36,7 +36,8 @@ def pair():
 
 def test_lockstep_delivery_uses_the_virtual_send_time_and_sequence_order(pair, caplog):
     a, b = pair
-    rx = ZenohTransport(b, 5, [], {"t/state": (StateMsg, Channel("delay 100ms"))}, {"t/tick": "t/state"})
+    rx = ZenohTransport(b, 5, [], {"t/state": (StateMsg, Channel("delay 100ms"))}, {"t/state/tick": "t/state"},
+                        fifo="t/state")
     raw = a.declare_publisher("t/state")
     matched(raw)
     raw.put(encode(StateMsg(3, 0.04, (0.0, 0.0, 0.0), (0.0, 0.0)), 5))
@@ -58,18 +59,19 @@ def test_lockstep_delivery_uses_the_virtual_send_time_and_sequence_order(pair, c
 def test_ticks_and_realtime_arrival(pair):
     a, b = pair
     clock_start = time.monotonic()
-    rx = ZenohTransport(b, 1, [], {"t/state": (StateMsg, Channel())}, {"t/tick": "t/state"},
+    rx = ZenohTransport(b, 1, [], {"t/state": (StateMsg, Channel())}, {"t/state/tick": "t/state"},
                         clock=lambda: time.monotonic() - clock_start, timed=["t/state"])
-    tx = ZenohTransport(a, 1, ["t/state", "t/tick"], {}, clock=lambda: 0.0)  # real time: puts at once
-    for key in ("t/state", "t/tick"):  # session a knows b's subscribers (as tx's publishers will)
+    tx = ZenohTransport(a, 1, ["t/state", "t/state/tick"], {}, clock=lambda: 0.0)  # real time: puts at once
+    for key in ("t/state", "t/state/tick"):  # session a knows b's subscribers (as tx's publishers will)
         matched(a.declare_publisher(key))
-    tx.publish("t/tick", TickMsg(3, 1), 0.0)
-    tx.publish("t/tick", TickMsg(3, 1), 0.0)  # a duplicate
-    tx.publish("t/tick", TickMsg(7, 2), 0.0)  # a later tick is not the one waited for
-    assert rx.wait_tick("t/tick", 3, 5.0).sent == 1
-    assert rx.wait_tick("t/tick", 4, 0.3) is None
-    assert rx.drops()["t/tick"] == {"duplicate sequence number": 1}
+    tx.publish("t/state/tick", TickMsg(3, 1), 0.0)
+    tx.publish("t/state/tick", TickMsg(3, 1), 0.0)  # a duplicate
+    tx.publish("t/state/tick", TickMsg(7, 2), 0.0)  # a later tick is not the one waited for
+    assert not rx.wait_hand_over("t/state/tick", 3, 0.3)  # the tick is in, the message it counts is not
     tx.publish("t/state", StateMsg(0, 0.0, (0.0, 0.0, 0.0), (0.0, 0.0)), 0.0)
+    assert rx.wait_hand_over("t/state/tick", 3, 5.0)
+    assert not rx.wait_hand_over("t/state/tick", 4, 0.3)
+    assert rx.drops()["t/state/tick"] == {"duplicate sequence number": 1}
     assert rx.wait_received("t/state", 1, 5.0)
     assert [m.seq for m in rx.poll("t/state", time.monotonic() - clock_start)] == [0]
     assert 0.0 < rx.ages["t/state"][0] < 5.0  # arrival on the receiver's clock minus the t carried
@@ -83,25 +85,27 @@ def _state(seq: int) -> StateMsg:
 
 def test_a_lockstep_hand_over_rides_on_the_phases_last_message_or_goes_as_a_tick(pair):
     a, b = pair
-    rx = ZenohTransport(b, 1, [], {"t/state": (StateMsg, Channel())}, {"t/tick": "t/state"})
-    tx = ZenohTransport(a, 1, ["t/state", "t/tick"], {})  # lockstep: no clock
+    rx = ZenohTransport(b, 1, [], {"t/state": (StateMsg, Channel())}, {"t/state/tick": "t/state"}, fifo="t/state")
+    tx = ZenohTransport(a, 1, ["t/state", "t/state/tick"], {})  # lockstep: no clock
     puts: list[str] = []
-    raw = b.declare_subscriber("t/**", lambda sample: puts.append(str(sample.key_expr)))
-    for key in ("t/state", "t/tick"):
+    raw = b.declare_subscriber("t/**", lambda sample: sample.kind == zenoh.SampleKind.PUT and puts.append(
+        str(sample.key_expr)))  # not rx's waker's session-local deletes
+    for key in ("t/state", "t/state/tick"):
         matched(a.declare_publisher(key))
     tx.publish("t/state", _state(0), 0.0)
     tx.publish("t/state", _state(1), 0.0)  # the held 0 goes now, plain
-    tx.hand_over("t/tick", 0, 2)  # 1 goes with the hand-over of step 0
-    assert rx.wait_tick("t/tick", 0, 5.0).sent == 2 and rx.wait_received("t/state", 2, 5.0)
-    tx.hand_over("t/tick", 1, 2)  # nothing sent in step 1: a tick
-    assert rx.wait_tick("t/tick", 1, 5.0).sent == 2
+    tx.hand_over("t/state/tick", 0, 2)  # 1 goes with the hand-over of step 0
+    assert rx.wait_hand_over("t/state/tick", 0, 5.0) and rx.wait_received("t/state", 2, 5.0)
+    tx.hand_over("t/state/tick", 1, 2)  # nothing sent in step 1: a tick
+    assert rx.wait_hand_over("t/state/tick", 1, 5.0)
     tx.publish("t/state", _state(2), 0.0)
-    tx.hand_over("t/tick", 2, 4)  # the held message is not the last of the phase's four: it goes plain
-    assert rx.wait_tick("t/tick", 2, 5.0).sent == 4 and rx.wait_received("t/state", 3, 5.0)
+    tx.hand_over("t/state/tick", 2, 4)  # the held message is not the last of the phase's four: it goes plain
+    assert not rx.wait_hand_over("t/state/tick", 2, 0.3)  # it counts four messages; three came
+    assert rx.wait_received("t/state", 3, 5.0)
     until(lambda: len(puts) == 5, what="the five puts")
-    assert Counter(puts) == {"t/state": 3, "t/tick": 2}  # step 0's hand-over rode on message 1
+    assert Counter(puts) == {"t/state": 3, "t/state/tick": 2}  # step 0's hand-over rode on message 1
     assert [m.seq for m in rx.poll("t/state", 1.0)] == [0, 1, 2]  # netem saw every message
-    assert rx.drops() == {"t/state": {}, "t/tick": {}}
+    assert rx.drops() == {"t/state": {}, "t/state/tick": {}}
     raw.undeclare()
     rx.close()
     tx.close()
@@ -110,17 +114,17 @@ def test_a_lockstep_hand_over_rides_on_the_phases_last_message_or_goes_as_a_tick
 def test_a_folded_hand_over_is_taken_once_and_only_on_the_key_that_carries_them(pair):
     a, b = pair
     rx = ZenohTransport(b, 1, [], {"t/state": (StateMsg, Channel()), "t/other": (StateMsg, Channel())},
-                        {"t/tick": "t/state"})
+                        {"t/state/tick": "t/state"}, fifo="t/state")  # t/other: through the inbox
     raw, other = a.declare_publisher("t/state"), a.declare_publisher("t/other")
     matched(raw)
     matched(other)
     raw.put(encode(_state(0), 1, tick=3))
     raw.put(encode(_state(1), 1, tick=3))  # a second hand-over of step 3
     other.put(encode(_state(0), 1, tick=4))  # a key that carries none: the tick is an extra field
-    assert rx.wait_tick("t/tick", 3, 5.0).sent == 1
-    until(lambda: rx.take_all() or (rx.drops()["t/other"] and rx.drops()["t/tick"]), what="the two drops")
+    assert rx.wait_hand_over("t/state/tick", 3, 5.0)
+    until(lambda: rx.take_all() or (rx.drops()["t/other"] and rx.drops()["t/state/tick"]), what="the two drops")
     assert rx.drops() == {"t/state": {}, "t/other": {"missing or extra field": 1},
-                          "t/tick": {"duplicate sequence number": 1}}
+                          "t/state/tick": {"duplicate sequence number": 1}}
     assert rx.wait_received("t/state", 2, 5.0)  # both messages on the right key are valid
     assert rx.poll("t/other", 1.0) == []  # the misplaced one never reaches the agent
     rx.close()
@@ -146,3 +150,33 @@ def test_messages_go_through_the_netem_of_their_version_and_drops_count_per_phas
     assert first == {"not msgpack": 1, "unknown configuration version": 1} and second == {"not a map": 1}
     rx.close()
     raw.undeclare()
+
+
+def test_a_fifo_wait_ends_by_its_waker_and_strays_under_its_key_are_counted(pair):
+    a, b = pair
+    rx = ZenohTransport(b, 1, [], {"t/state": (StateMsg, Channel())}, fifo="t/state")  # lockstep
+    raw, stray, wake = (a.declare_publisher(k) for k in ("t/state", "t/state/x", "t/state/wake"))
+    for publisher in (raw, stray, wake):
+        matched(publisher)
+    t0 = time.monotonic()
+    assert not rx.wait_received("t/state", 1, 0.3)  # nothing comes: the waker ends the wait
+    assert 0.3 <= time.monotonic() - t0 < 3.0
+    stray.put(encode(_state(0), 1))  # under the FIFO's key, but not a key it takes
+    wake.delete()  # a remote delete where the waker's go, without its token: no wake-up
+    raw.delete()  # a remote delete on the channel key: a payload, and not msgpack
+    raw.put(encode(_state(0), 1))
+    assert rx.wait_received("t/state", 1, 5.0)
+    until(lambda: rx.take_all() or sum(rx.drops()["t/state"].values()) == 3, what="the three drops")
+    assert rx.drops()["t/state"] == {"unexpected key": 2, "not msgpack": 1}
+    rx.close()
+
+
+def test_a_fifo_is_for_lockstep_and_takes_only_its_key_and_its_tick_key(pair):
+    _, b = pair
+    state = {"t/state": (StateMsg, Channel())}
+    for kwargs, match in (({"ticks": {"t/tick": "t/state"}}, "not under its channel key"),
+                          ({"beats": ["t/state/beat"]}, "lies under the FIFO's key"),
+                          ({"clock": time.monotonic}, "a FIFO is for lockstep"),
+                          ({"fifo": "t/other"}, "not a received channel key")):
+        with pytest.raises(ValueError, match=match):
+            ZenohTransport(b, 1, [], state, **{"fifo": "t/state", **kwargs})
