@@ -82,11 +82,9 @@ class TickPeer:
         self.active.transport.hand_over(self.tick_out, event.k, event.sent)
 
     def wait(self, event: lockstep.Await) -> None:
-        self._wait(self.active.transport.wait_hand_over, self.tick_in, event.k)
-
-    def _wait(self, fn, *args):
-        return self.active.transport.wait_while(fn, *args, alive=self.robot.alive, timeout=self.robot.timeout,
-                                                lost=self.robot.lost)
+        transport = self.active.transport
+        transport.wait_while(transport.wait_hand_over, self.tick_in, event.k, alive=self.robot.alive,
+                             timeout=self.robot.timeout, lost=self.robot.lost)
 
 
 def run_lockstep(active: ActiveRun, agent: ControllerAgent, robot: Robot, beats: Heartbeats) -> None:

@@ -135,12 +135,10 @@ class TickPeer:
         self.active.stream.flush()
 
     def wait(self, event: lockstep.Await) -> None:
-        self._wait(self.active.transport.wait_hand_over, self.tick_in, event.k)
-
-    def _wait(self, fn, *args):  # an e-stop also ends a wait for a silent controller
-        return self.active.transport.wait_while(
-            fn, *args, alive=lambda: self.watch.controller_alive() and not self.watch.estopped(),
-            timeout=self.watch.timeout, lost=self._lost)
+        transport = self.active.transport  # an e-stop also ends a wait for a silent controller
+        transport.wait_while(transport.wait_hand_over, self.tick_in, event.k,
+                             alive=lambda: self.watch.controller_alive() and not self.watch.estopped(),
+                             timeout=self.watch.timeout, lost=self._lost)
 
     def _lost(self, why: str) -> Exception:
         self.watch.check(self.active)  # an e-stop or a vanished controller raises its own reason

@@ -323,13 +323,14 @@ class ZenohTransport:
         where = str(sample.key_expr)
         if where == key or where == self._folded.get(key):
             self._handle(where, None, sample.payload.to_bytes())
-        elif not self._woken(sample):
+        elif not self._woken(where, sample):
             self._drop(key, "unexpected key")
 
-    def _woken(self, sample: zenoh.Sample) -> bool:
+    def _woken(self, where: str, sample: zenoh.Sample) -> bool:
+        """``sample`` (under key ``where``) is this transport's waker's delete."""
         assert self._fifo is not None
         waker = self._fifo[2]
-        return (str(sample.key_expr) == waker.key and sample.kind == zenoh.SampleKind.DELETE
+        return (where == waker.key and sample.kind == zenoh.SampleKind.DELETE
                 and sample.attachment is not None and sample.attachment.to_bytes() == waker.token)
 
     def _handle(self, key: str, arrival: float | None, data: bytes) -> None:
