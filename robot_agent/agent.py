@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 from hil.control import metrics
 from hil.control.backstepping import wrap
-from hil.control.references import make_reference
+from hil.control.references import RefSample, Vec, make_reference
 from hil.protocol import keys, messages
 from hil.protocol.descriptor import RunDescriptor
 from hil.protocol.messages import CommandMsg, StateMsg
@@ -126,17 +126,12 @@ class RobotAgent:
         return {"clamped": self.clamped, "resent": self.resent, "dropped": Counter(self.dropped)}
 
     def sample(self, k: int) -> None:
-        """Phase 1 of step k: sample, and publish the state if this sample is to be sent."""
+        """Phase 1 of step k: sample, and publish the state if this sample is to be sent. The
+        trace is written after the publish: in real time the state goes out first."""
         t = k * self.desc.dt
         q, nu = self.adapter.read()
-        truth = self.adapter.truth()
-        self.trace.t.append(t)
-        self.trace.q.append(truth[0] if truth else q)
-        ref = self.reference.sample(t)
-        self.trace.q_ref.append(ref.q)
-        # while halted the robot's input is zero, whatever the last command said
-        held = dataclasses.replace(self.held, u=self.u) if self.held and self.halted else self.held
-        if self.sensor is None or self.sensor.should_send(ref, q, nu, held, self._unanswered(t)):
+        ref = self.reference.sample(t) if self.sensor else None
+        if ref is None or self._sensor_sends(t, ref, q, nu):
             # while halted no command is held: the controller must not take the halt for its input
             cmd_seq, hold = (self.held.seq, t - self.applied_at) if self.held and not self.halted else (-1, 0.0)
             msg = StateMsg(self.seq, t, q, nu, cmd_seq, hold, self.desc.version)
@@ -145,6 +140,17 @@ class RobotAgent:
                 self.awaiting = (self.seq, t)
             self.seq += 1
             self.trace.sent.append(k)
+        truth = self.adapter.truth()
+        self.trace.t.append(t)
+        self.trace.q.append(truth[0] if truth else q)
+        self.trace.q_ref.append((self.reference.sample(t) if ref is None else ref).q)
+
+    def _sensor_sends(self, t: float, ref: RefSample, q: Vec, nu: Vec) -> bool:
+        """The smart sensor's decision on this sample (its trigger, or a state left unanswered)."""
+        assert self.sensor is not None
+        # while halted the robot's input is zero, whatever the last command said
+        held = dataclasses.replace(self.held, u=self.u) if self.held and self.halted else self.held
+        return self.sensor.should_send(ref, q, nu, held, self._unanswered(t))
 
     def actuate(self, k: int) -> None:
         """Phase 2 of step k in virtual time: apply the commands due by t, record, let dt pass."""

@@ -22,7 +22,7 @@ from hil.protocol import keys
 from hil.protocol.control import RobotFigures, TraceBatch, pack
 from hil.protocol.switching import ChannelSwitch, SwitchStalled
 from hil.transport import lockstep
-from hil.transport.clock import RealtimeClock
+from hil.transport.clock import RealtimeClock, spin_plan
 from hil.transport.zenoh_link import ZenohTransport
 from robot_agent.agent import RobotAgent
 from robot_agent.safety import SafetyMonitor
@@ -178,9 +178,10 @@ def run_realtime(active: ActiveRun, watch: Watch, robot_id: str, safety_timeout:
             raise ControllerLost(f"left the robot halted for {give_up:g} s ({agent.halted[0]})")
 
     def run_until(t_end: float) -> None:
+        # the twin is brought up to the last stretch before t_end, which is spun (clock.spin_plan)
         while (now := clock.now()) < t_end:
             due = transport.next_delivery(cmd)
-            transport.wait(min(t_end, due if due is not None else t_end) - now)
+            transport.wait(*spin_plan(now, min(t_end, due if due is not None else t_end), t_end, dt))
             now = min(clock.now(), t_end)
             advance_to(now)
             guard(now)
@@ -194,11 +195,11 @@ def run_realtime(active: ActiveRun, watch: Watch, robot_id: str, safety_timeout:
         run_until(k * dt)
         if k:
             agent.record_input()
-        active.stream.flush()
         begin(active, watch, k)
         guard(clock.now())
         lateness.append(clock.now() - k * dt)
         agent.sample(k)
+        active.stream.flush()  # after the state: a batch of the trace does not hold up its put
     run_until(agent.desc.steps * dt)
     agent.record_input()
     return lateness
