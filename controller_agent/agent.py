@@ -27,7 +27,7 @@ from hil.control.backstepping import AdaptiveBackstepping, Gains, LawOutput
 from hil.control.compensator import AuxiliaryCompensator
 from hil.control.patrolbot import quantised_command
 from hil.control.predictor import StatePredictor
-from hil.control.references import make_reference
+from hil.control.references import RefSample, make_reference
 from hil.control.sampling import at_or_before
 from hil.control.triggers import LyapunovTrigger, norm
 from hil.protocol import keys, messages
@@ -85,6 +85,7 @@ class ControllerAgent:
         self.dropped: Counter = Counter()
         self.control_updates = 0
         self._previous: tuple | None = None  # (output, nu, u at the plant, t) of the last update
+        self._ahead: tuple[float, RefSample] | None = None  # (t, the reference at t), sampled by advance
         self.trace = ControllerTrace()
         self._phases: list[tuple[int, int, dict]] = [(desc.version, 0, self._counters())]
 
@@ -142,7 +143,8 @@ class ControllerAgent:
             self._update(k, t, last is None or (last.q, last.nu) != (self.latest.q, self.latest.nu))
 
     def advance(self, k: int) -> None:
-        """End of step k: advance the auxiliary system (5.14) or the predictor (5.42) over dt."""
+        """End of step k: advance the auxiliary system (5.14) or the predictor (5.42) over dt, and
+        sample the reference the next step's update will track."""
         t = k * self.desc.dt
         if k % max(1, round(ESTIMATES_EVERY / self.desc.dt)) == 0:
             self.trace.estimates.append([t, norm(self.law.theta_hat), norm(self.law.g_hat())])
@@ -151,6 +153,8 @@ class ControllerAgent:
                                   self.held_at(t - self.modelled_delay))
         if self.predictor:
             self.predictor.step(t, self.desc.dt, self.u_et)
+        at = self._reference_time((k + 1) * self.desc.dt)  # the next step's update
+        self._ahead = (at, self.reference.sample(at))
 
     def _prediction_time(self, m: StateMsg) -> float:
         """When, on this controller's time axis, the prediction matching sample m was made.
@@ -185,8 +189,7 @@ class ControllerAgent:
         """A control update at step k on the latest state; ``measured``: that state brought a new
         measurement (a held SIP repeats the last one)."""
         q, nu = self._state()
-        shift = self.predictor is not None and self.desc.predictor_reference == "shifted"
-        ref = self.reference.sample(t + self.modelled_delay if shift else t)
+        ref = self._reference(t)
         if self._previous:
             out, nu_prev, u_plant, t_prev = self._previous
             self.law.adapt(out, nu_prev, u_plant, t - t_prev)
@@ -205,6 +208,18 @@ class ControllerAgent:
             self._send(k, t, out)
         self.trace.t.append(t)
         self._previous = (out, nu, self.held_at(t - self.modelled_delay), t)
+
+    def _reference_time(self, t: float) -> float:
+        """When the reference an update at ``t`` [s] tracks is taken: ahead by the modelled delay
+        with the shifted predictor."""
+        shift = self.predictor is not None and self.desc.predictor_reference == "shifted"
+        return t + self.modelled_delay if shift else t
+
+    def _reference(self, t: float) -> RefSample:
+        """The reference an update at ``t`` [s] tracks, as ``advance`` sampled it ahead of the step
+        where it did (off the path a lockstep step waits on), else sampled now."""
+        at, ahead = self._reference_time(t), self._ahead
+        return ahead[1] if ahead is not None and ahead[0] == at else self.reference.sample(at)
 
     def _evaluate(self, q, nu, ref) -> LawOutput:
         c = self.compensator

@@ -103,6 +103,7 @@ class RobotAgent:
         self.halted: tuple[str, float] | None = None  # (why, since when [s]) while held at zero
         self.halts: list[dict] = []  # every safety stop: reason, t, resumed (t or None)
         self.trace = RobotTrace()
+        self._sensed: tuple[Vec, RefSample | None] = ((), None)  # the last sense's pose and reference sample
         self._phases: list[tuple[int, int, dict]] = [(desc.version, 0, self._counters())]
 
     def reconfigure(self, desc: RunDescriptor, k: int) -> None:
@@ -126,11 +127,16 @@ class RobotAgent:
         return {"clamped": self.clamped, "resent": self.resent, "dropped": Counter(self.dropped)}
 
     def sample(self, k: int) -> None:
-        """Phase 1 of step k: sample, and publish the state if this sample is to be sent. The
-        trace is written after the publish: in real time the state goes out first."""
+        """Phase 1 of step k: sense, then record (the state goes out before the trace is written)."""
+        self.sense(k)
+        self.record(k)
+
+    def sense(self, k: int) -> None:
+        """Sample, and publish the state if this sample is to be sent."""
         t = k * self.desc.dt
         q, nu = self.adapter.read()
         ref = self.reference.sample(t) if self.sensor else None
+        self._sensed = (q, ref)
         if ref is None or self._sensor_sends(t, ref, q, nu):
             # while halted no command is held: the controller must not take the halt for its input
             cmd_seq, hold = (self.held.seq, t - self.applied_at) if self.held and not self.halted else (-1, 0.0)
@@ -140,6 +146,12 @@ class RobotAgent:
                 self.awaiting = (self.seq, t)
             self.seq += 1
             self.trace.sent.append(k)
+
+    def record(self, k: int) -> None:
+        """Write the sample of step k's ``sense`` to the trace: the pose (the twin's true one where
+        it has one) and the reference's."""
+        t = k * self.desc.dt
+        q, ref = self._sensed
         truth = self.adapter.truth()
         self.trace.t.append(t)
         self.trace.q.append(truth[0] if truth else q)

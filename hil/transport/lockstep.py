@@ -5,8 +5,9 @@ Step k (t = k dt) of a run:
 
 1. each side begins the step (``begin(k)``: a committed channel change starts here; the runtime
    also checks its peer and the e-stop);
-2. the robot samples and maybe sends a state (``sample(k)``), then hands over: ``HandOver(k, n)``
-   says its phase of step k is done after it sent channel messages 0 .. n - 1;
+2. the robot samples and maybe sends a state (``sense(k)``), then hands over: ``HandOver(k, n)``
+   says its phase of step k is done after it sent channel messages 0 .. n - 1; then it writes the
+   sample to its trace (``record(k)``), which sends nothing, while the controller goes on;
 3. the controller waits for that hand-over and those messages (``Await(k)``), takes the states
    due, updates and maybe sends a command (``receive(k)``), and hands over in turn; then it advances
    its compensator or predictor over dt (``advance(k)``), which sends nothing, while the robot goes on;
@@ -49,7 +50,9 @@ class RobotSteps(Protocol):
 
     seq: int
 
-    def sample(self, k: int) -> None: ...
+    def sense(self, k: int) -> None: ...
+
+    def record(self, k: int) -> None: ...
 
     def actuate(self, k: int) -> None: ...
 
@@ -68,8 +71,12 @@ def robot_side(agent: RobotSteps, steps: int, begin: Callable[[int], None]) -> I
     """The robot's part of ``steps`` lockstep steps."""
     for k in range(steps):
         begin(k)
-        agent.sample(k)
-        yield HandOver(k, agent.seq)
+        agent.sense(k)
+        sent = agent.seq
+        yield HandOver(k, sent)
+        agent.record(k)
+        if agent.seq != sent:
+            raise RuntimeError(f"lockstep: the robot sent after its hand-over of step {k}")
         yield Await(k)
         agent.actuate(k)
 

@@ -149,7 +149,7 @@ class ZenohTransport:
         self.ages: dict[str, list] = {key: [] for key in timed}  # [s]
         self._seqs: dict[str, set] = {key: set() for key in channels}
         self._contiguous: Counter = Counter()  # per key: sequence numbers 0 .. n-1 have all come in
-        self._ticks: dict[str, dict] = {key: {} for key in ticks}
+        self._ticks: dict[str, dict[int, int]] = {key: {} for key in ticks}  # per tick key: step -> sent
         self._tick_floor: dict[str, int] = {key: -1 for key in ticks}
         self._inbox: queue.SimpleQueue = queue.SimpleQueue()  # (key, arrival or None, payload)
         self._logged: set[tuple[str, str]] = set()
@@ -274,8 +274,8 @@ class ZenohTransport:
         ticks, channel = self._ticks[key], self._channel_of[key]
 
         def ready() -> bool:
-            tick = ticks.get(k)
-            return tick is not None and self._contiguous[channel] >= tick.sent
+            sent = ticks.get(k)
+            return sent is not None and self._contiguous[channel] >= sent
 
         if not self._wait_until(ready, timeout):
             return False
@@ -363,7 +363,7 @@ class ZenohTransport:
         if reason:
             self._drop(key, reason)
         elif channel is None:
-            self._ticks[key][msg.seq] = msg
+            self._ticks[key][msg.seq] = msg.sent
         elif not channel.offer(msg, msg.t if arrival is None else arrival):
             self._drop(key, "unknown configuration version")
         else:
@@ -387,7 +387,7 @@ class ZenohTransport:
         if self._seen(tick_key, None, k):
             self._drop(tick_key, "duplicate sequence number")
         else:
-            self._ticks[tick_key][k] = TickMsg(k, sent)
+            self._ticks[tick_key][k] = sent
 
     def _seen(self, key: str, channel: PhasedChannel | None, seq: int) -> bool:
         if channel is None:

@@ -9,9 +9,12 @@ class Robot:
     def __init__(self, log):
         self.log, self.seq = log, 0
 
-    def sample(self, k):
-        self.log.append(("sample", k))
+    def sense(self, k):
+        self.log.append(("sense", k))
         self.seq += k % 2  # a state on every other step
+
+    def record(self, k):
+        self.log.append(("record", k))
 
     def actuate(self, k):
         self.log.append(("actuate", k))
@@ -33,15 +36,15 @@ def _begin(log, side):
     return lambda k: log.append((f"begin {side}", k))
 
 
-def test_in_process_orders_each_step_sample_receive_advance_actuate():
+def test_in_process_orders_each_step_sense_record_receive_advance_actuate():
     log = []
     robot = lockstep.robot_side(Robot(log), 3, _begin(log, "robot"))
     controller = lockstep.controller_side(Controller(log), 3, _begin(log, "controller"))
     lockstep.in_process(robot, controller)
     calls = [c for c in log if not c[0].startswith("begin")]
-    assert calls == [(name, k) for k in range(3) for name in ("sample", "receive", "advance", "actuate")]
+    assert calls == [(name, k) for k in range(3) for name in ("sense", "record", "receive", "advance", "actuate")]
     for k in range(3):  # each side begins step k before its first phase of it
-        assert log.index(("begin robot", k)) < log.index(("sample", k))
+        assert log.index(("begin robot", k)) < log.index(("sense", k))
         assert log.index(("begin controller", k)) < log.index(("receive", k))
 
 
@@ -87,6 +90,31 @@ def test_the_controller_hands_over_before_it_advances_its_compensator():
 
     lockstep.over(lockstep.controller_side(Controller(log), 1, lambda k: None), Peer())
     assert log == [("await", 0), ("receive", 0), ("hand over", 0), ("advance", 0)]
+
+
+def test_the_robot_hands_over_before_it_records_its_sample():
+    """record(k) sends nothing, so the controller need not wait for it (it runs while the controller steps)."""
+    log = []
+
+    class Peer:
+        def hand_over(self, event):
+            log.append(("hand over", event.k))
+
+        def wait(self, event):
+            log.append(("await", event.k))
+
+    lockstep.over(lockstep.robot_side(Robot(log), 1, lambda k: None), Peer())
+    assert log == [("sense", 0), ("hand over", 0), ("record", 0), ("await", 0), ("actuate", 0)]
+
+
+def test_a_side_that_sends_after_its_hand_over_is_refused():
+    class Recording(Robot):
+        def record(self, k):
+            self.seq += 1  # a state the hand-over did not count
+
+    with pytest.raises(RuntimeError, match="robot sent after its hand-over of step 0"):
+        lockstep.in_process(lockstep.robot_side(Recording([]), 2, lambda k: None),
+                            lockstep.controller_side(Controller([]), 2, lambda k: None))
 
 
 def test_a_controller_that_sends_while_it_advances_is_refused():
