@@ -9,7 +9,7 @@ Run: python bench/step_profile.py [inprocess] [lockstep] [realtime] [follower] [
   lockstep over Zenoh on loopback: the share of each agent's main thread spent waiting for its peer
   (blocked on the transport's FIFO), putting, decoding, and in the agent's own phases.
 - ``realtime``: the same agents in real time at 50 Hz and in lockstep (10 s runs): the mean time
-  per call of the robot's sample and of the controller's taking of a state (what the
+  per call of the robot's sense and of the controller's taking of a state (what the
   state-to-command latency is made of), in real time against lockstep. In real time each call
   follows an idle wait of most of a period; in lockstep the agents run back to back.
 - ``follower``: cProfile of an in-process fleet (bench/fleet_scaling.py's ring of 64 followers):
@@ -46,7 +46,8 @@ LOCKSTEP_PARTS = {
     "waiting for the peer": ("<method 'recv' of 'builtins.Subscriber' objects>",),
     "putting (channel messages, ticks, trace batches)": ("<method 'put' of 'builtins.Publisher' objects>",),
     "decoding and validating": ("decode_folded",),
-    "the robot's sample": ("sample",), "the robot's actuate": ("actuate",),
+    "the robot's sense": ("sense",), "the robot's record (after its hand-over)": ("record",),
+    "the robot's actuate": ("actuate",),
     "the controller's receive": ("receive",), "the controller's advance": ("advance",),
 }
 
@@ -153,7 +154,7 @@ def profile_realtime(top: int) -> None:
         a, b = _per_call(lock[who], where, name), _per_call(real[who], where, name)
         print(f"  {1e6 * b:6.0f} us in real time, {1e6 * a:6.0f} us in lockstep ({b / a:4.1f} x): {what}")
     print("in real time, the whole path:")
-    for who, where, name, what in (("robot agent", "robot_agent/agent.py", "sample", "the robot's sample "
+    for who, where, name, what in (("robot agent", "robot_agent/agent.py", "sense", "the robot's sense "
                                     "(read, build, put the state)"),
                                    ("controller agent", "controller_agent/agent.py", "receive", "the controller's "
                                     "taking of a state (law, trigger, put the command)")):

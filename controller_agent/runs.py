@@ -25,7 +25,7 @@ from hil.protocol.control import RobotFigures
 from hil.protocol.descriptor import RunDescriptor
 from hil.protocol.switching import SwitchStalled
 from hil.transport import lockstep
-from hil.transport.clock import RealtimeClock, spin_plan
+from hil.transport.clock import RealtimeClock
 
 log = logging.getLogger("hil.controller")
 OFFSET_WINDOW = 500  # states over which the real-time clock offset is the minimum
@@ -118,7 +118,7 @@ def run_realtime(active: ActiveRun, agent: ControllerAgent, robot: Robot, beats:
     offset, last_state = min(ages), clock.now()
     for k in range(n):
         begin(active, agent, robot, beats, k)
-        start, end = k * dt + offset, (k + 1) * dt + offset
+        end = (k + 1) * dt + offset
         while (now := clock.now()) < end:
             head = transport.peek(state)
             if head is not None and head[0] <= now:
@@ -129,7 +129,7 @@ def run_realtime(active: ActiveRun, agent: ControllerAgent, robot: Robot, beats:
                 agent.receive(k, now)
                 continue
             beats.progress()
-            transport.wait(*spin_plan(now, min(end, head[0] if head else end), end, dt, start))
+            transport.wait(min(end, head[0] if head else end) - now)
         agent.advance(k)
         if not robot.alive():
             raise robot.lost("vanished")

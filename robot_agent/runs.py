@@ -22,7 +22,7 @@ from hil.protocol import keys
 from hil.protocol.control import RobotFigures, TraceBatch, pack
 from hil.protocol.switching import ChannelSwitch, SwitchStalled
 from hil.transport import lockstep
-from hil.transport.clock import RealtimeClock, spin_plan
+from hil.transport.clock import RealtimeClock, wake_before
 from hil.transport.zenoh_link import ZenohTransport
 from robot_agent.agent import RobotAgent
 from robot_agent.safety import SafetyMonitor
@@ -178,10 +178,10 @@ def run_realtime(active: ActiveRun, watch: Watch, robot_id: str, safety_timeout:
             raise ControllerLost(f"left the robot halted for {give_up:g} s ({agent.halted[0]})")
 
     def run_until(t_end: float) -> None:
-        # the twin is brought up to the last stretch before t_end, which is spun (clock.spin_plan)
+        # the twin is brought up to shortly before t_end, and only that stretch is left for after it
         while (now := clock.now()) < t_end:
             due = transport.next_delivery(cmd)
-            transport.wait(*spin_plan(now, min(t_end, due if due is not None else t_end), t_end, dt))
+            transport.wait(wake_before(now, min(t_end, due if due is not None else t_end), t_end, dt) - now)
             now = min(clock.now(), t_end)
             advance_to(now)
             guard(now)

@@ -1,11 +1,10 @@
-"""The real-time clock of a run, and how its loops wait on it."""
+"""The real-time clock of a run, and when a real-time loop wakes on it."""
 
 from __future__ import annotations
 
-import math
 import time
 
-SPIN = 0.5e-3  # [s] how long a real-time loop polls rather than sleeps at either end of a step (spin_plan)
+EARLY = 0.5e-3  # [s] how long before an instant a real-time loop wakes to prepare it (wake_before)
 
 
 class RealtimeClock:
@@ -18,17 +17,10 @@ class RealtimeClock:
         return time.monotonic() - self.t0
 
 
-def spin_plan(now: float, until: float, end: float, dt: float, start: float = -math.inf) -> tuple[float, float]:
-    """(timeout, spin) [s] of a real-time loop's wait at ``now`` for ``until`` within a step of
-    length ``dt`` [s] that ends at ``end`` (and began at ``start``), all on the loop's clock.
-
-    The wait spins (ZenohTransport.wait's ``spin``) in the step's last ``SPIN`` (at most a
-    twentieth of dt), so that the step's end is met on time with warm caches, and in its first,
-    where the controller's state is due; in between it sleeps, and a sleep that would cross into the
-    last stretch ends where it begins. A loop thus polls for at most a tenth of its time.
-    """
-    window = min(SPIN, dt / 20)
-    if now >= end - window:
-        return until - now, until - now
-    until = min(until, end - window)
-    return until - now, max(0.0, start + window - now)
+def wake_before(now: float, until: float, instant: float, dt: float) -> float:
+    """When a real-time loop's wait at ``now`` for ``until`` ends, all on the loop's clock [s]: at
+    ``until``, or first ``EARLY`` (at most a twentieth of the step dt) before ``instant`` if it
+    would sleep past that. The loop then does what it can ahead of the instant (the robot brings the
+    twin up to then) and sleeps again, so that the instant's own wake-up has little left to do."""
+    early = instant - min(EARLY, dt / 20)
+    return until if now >= early else min(until, early)

@@ -214,38 +214,22 @@ class ZenohTransport:
         self.take_all()
         return self.channels[key].peek()
 
-    def wait(self, timeout: float, spin: float = 0.0) -> None:
+    def wait(self, timeout: float) -> None:
         """Take what has arrived; if nothing had, block until a payload arrives (with a FIFO: on its
         keys) or ``timeout`` [s] has passed. With a FIFO it may also return early, on a wake asked
-        for by an earlier wait: the callers look at the time and wait again.
-
-        ``spin`` [s] (real time, the inbox): poll for the first ``spin`` of the wait instead of
-        sleeping, yielding the CPU between polls. A wake-up from sleep comes 0.1-0.2 ms late on
-        these machines and finds the caches cold, so the real-time loops spin just before a
-        sample instant and just after a step's start, where a state is due (docs/runtime.md).
-        """
+        for by an earlier wait: the callers look at the time and wait again."""
         if self._drain():
             return
         if self._fifo is not None:
             key, handler, waker = self._fifo
             waker.at(time.monotonic() + timeout)
             self._sample(key, handler.recv())
-        elif not self._spin(min(spin, timeout)):
+        else:
             try:
-                self._handle(*self._inbox.get(timeout=min(max(0.0, timeout - spin), threading.TIMEOUT_MAX)))
+                self._handle(*self._inbox.get(timeout=min(max(0.0, timeout), threading.TIMEOUT_MAX)))
             except queue.Empty:
                 return
         self.take_all()
-
-    def _spin(self, seconds: float) -> bool:
-        """Poll the inbox for up to ``seconds`` [s]: True once a payload is in, False if none came,
-        yielding the CPU (and the GIL, which Zenoh's callbacks need) between polls."""
-        until = time.monotonic() + seconds
-        while self._inbox.empty():
-            if time.monotonic() >= until:
-                return False
-            os.sched_yield()
-        return True
 
     def take_all(self) -> None:
         """Decode, validate and route everything that has arrived."""

@@ -1,7 +1,6 @@
 """The Zenoh transport over two real sessions on loopback, in one process."""
 
 import json
-import threading
 import time
 from collections import Counter
 
@@ -181,23 +180,3 @@ def test_a_fifo_is_for_lockstep_and_takes_only_its_key_and_its_tick_key(pair):
                           ({"fifo": "t/other"}, "not a received channel key")):
         with pytest.raises(ValueError, match=match):
             ZenohTransport(b, 1, [], state, **{"fifo": "t/state", **kwargs})
-
-
-def test_a_real_time_wait_spins_then_sleeps_and_ends_when_a_payload_comes(pair):
-    a, b = pair
-    t0 = time.monotonic()
-    rx = ZenohTransport(b, 1, [], {"t/state": (StateMsg, Channel())}, clock=lambda: time.monotonic() - t0)
-    raw = a.declare_publisher("t/state")
-    matched(raw)
-    rx.wait(0.05, spin=0.05)  # a spin all the way, and nothing comes: it returns at its timeout
-    rx.wait(0.05, spin=0.01)  # a spin, then a sleep for the rest
-    assert rx.next_delivery("t/state") is None
-    for seq, spin in ((0, 10.0), (1, 0.001)):  # comes while it spins; comes while it sleeps
-        timer = threading.Timer(0.05, lambda s=seq: raw.put(encode(_state(s), 1)))
-        timer.start()
-        begun = time.monotonic()
-        rx.wait(10.0, spin=spin)
-        assert time.monotonic() - begun < 5.0  # ended by the payload, not by the timeout
-        assert [m.seq for m in rx.poll("t/state", time.monotonic() - t0)] == [seq]
-        timer.join()
-    rx.close()
