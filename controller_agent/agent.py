@@ -5,7 +5,8 @@ Each step k (t = k dt), between the robot agent's two phases:
 - take the state messages due by t (by sequence number); with a predictor, feed each to it;
 - on a new sample, evaluate the control law (a control update) and send the command: always in
   ``tt`` and ``sc``, on the Lyapunov trigger J > 0 (4.32 / 5.35) in ``ca``;
-- advance, on its own clock, the auxiliary compensation system (5.14) or the predictor (5.42).
+- advance, on its own clock, the auxiliary compensation system (5.14) or the predictor (5.42),
+  and sample the reference of the next step's update (after the hand-over, in lockstep).
 
 The adaptive laws are integrated at each control update over the interval since the previous
 one, with that update's error variables and the command the plant received meanwhile: forward
@@ -120,7 +121,7 @@ class ControllerAgent:
 
     def step(self, k: int) -> None:
         """Step k in virtual time (t = k dt): receive what is due by t, maybe compute and send,
-        then advance the compensator or predictor over dt."""
+        then advance the compensator or predictor over dt (``advance``)."""
         self.receive(k)
         self.advance(k)
 
@@ -153,8 +154,9 @@ class ControllerAgent:
                                   self.held_at(t - self.modelled_delay))
         if self.predictor:
             self.predictor.step(t, self.desc.dt, self.u_et)
-        at = self._reference_time((k + 1) * self.desc.dt)  # the next step's update
-        self._ahead = (at, self.reference.sample(at))
+        if self.desc.mode != "sc":  # in sc the updates come on the sensor's events, mostly not the next step
+            at = self._reference_time((k + 1) * self.desc.dt)
+            self._ahead = (at, self.reference.sample(at))
 
     def _prediction_time(self, m: StateMsg) -> float:
         """When, on this controller's time axis, the prediction matching sample m was made.
@@ -216,8 +218,8 @@ class ControllerAgent:
         return t + self.modelled_delay if shift else t
 
     def _reference(self, t: float) -> RefSample:
-        """The reference an update at ``t`` [s] tracks, as ``advance`` sampled it ahead of the step
-        where it did (off the path a lockstep step waits on), else sampled now."""
+        """The reference an update at ``t`` [s] tracks: the sample ``advance`` took for this step
+        (off the path a lockstep step waits on) if it was taken at the same time, else a new one."""
         at, ahead = self._reference_time(t), self._ahead
         return ahead[1] if ahead is not None and ahead[0] == at else self.reference.sample(at)
 

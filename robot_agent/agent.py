@@ -3,8 +3,9 @@
 Each step k (t = k dt) has two phases, so that a command computed from the sample at t and
 delivered without delay acts over [t, t + dt], as in a sampled-data loop:
 
-1. ``sample(k)``: read the robot, decide whether to send (every sample in ``tt``/``ca``, the
-   smart sensor's events in ``sc``), publish the state message;
+1. ``sample(k)``: ``sense(k)`` reads the robot, decides whether to send (every sample in
+   ``tt``/``ca``, the smart sensor's events in ``sc``) and publishes the state message; then
+   ``record(k)`` writes the sample to the trace (in lockstep the robot hands over between the two);
 2. ``actuate(k)``: take the commands due by t (by sequence number), hold the newest valid one,
    clamp it to the robot's limits, apply it, and let the step's time pass. In real time the
    runner calls ``apply_commands`` as commands fall due and lets the robot's own time pass.
@@ -103,7 +104,7 @@ class RobotAgent:
         self.halted: tuple[str, float] | None = None  # (why, since when [s]) while held at zero
         self.halts: list[dict] = []  # every safety stop: reason, t, resumed (t or None)
         self.trace = RobotTrace()
-        self._sensed: tuple[Vec, RefSample | None] = ((), None)  # the last sense's pose and reference sample
+        self._sensed: tuple[int, Vec, RefSample | None] = (-1, (), None)  # the last sense: step, pose, reference
         self._phases: list[tuple[int, int, dict]] = [(desc.version, 0, self._counters())]
 
     def reconfigure(self, desc: RunDescriptor, k: int) -> None:
@@ -135,8 +136,8 @@ class RobotAgent:
         """Sample, and publish the state if this sample is to be sent."""
         t = k * self.desc.dt
         q, nu = self.adapter.read()
-        ref = self.reference.sample(t) if self.sensor else None
-        self._sensed = (q, ref)
+        ref = self.reference.sample(t) if self.sensor else None  # only the smart sensor needs it here
+        self._sensed = (k, q, ref)
         if ref is None or self._sensor_sends(t, ref, q, nu):
             # while halted no command is held: the controller must not take the halt for its input
             cmd_seq, hold = (self.held.seq, t - self.applied_at) if self.held and not self.halted else (-1, 0.0)
@@ -151,7 +152,8 @@ class RobotAgent:
         """Write the sample of step k's ``sense`` to the trace: the pose (the twin's true one where
         it has one) and the reference's."""
         t = k * self.desc.dt
-        q, ref = self._sensed
+        step, q, ref = self._sensed
+        assert step == k, "a step's record follows its sense"
         truth = self.adapter.truth()
         self.trace.t.append(t)
         self.trace.q.append(truth[0] if truth else q)

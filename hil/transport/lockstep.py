@@ -10,7 +10,8 @@ Step k (t = k dt) of a run:
    sample to its trace (``record(k)``), which sends nothing, while the controller goes on;
 3. the controller waits for that hand-over and those messages (``Await(k)``), takes the states
    due, updates and maybe sends a command (``receive(k)``), and hands over in turn; then it advances
-   its compensator or predictor over dt (``advance(k)``), which sends nothing, while the robot goes on;
+   its compensator or predictor over dt and samples its next update's reference (``advance(k)``),
+   which sends nothing, while the robot goes on;
 4. the robot waits for the controller's hand-over and its messages, applies the commands due and
    lets dt pass (``actuate(k)``).
 

@@ -107,7 +107,7 @@ def test_the_robot_hands_over_before_it_records_its_sample():
     assert log == [("sense", 0), ("hand over", 0), ("record", 0), ("await", 0), ("actuate", 0)]
 
 
-def test_a_side_that_sends_after_its_hand_over_is_refused():
+def test_a_robot_that_sends_while_it_records_is_refused():
     class Recording(Robot):
         def record(self, k):
             self.seq += 1  # a state the hand-over did not count
