@@ -76,8 +76,7 @@ def robot_side(agent: RobotSteps, steps: int, begin: Callable[[int], None]) -> I
         sent = agent.seq
         yield HandOver(k, sent)
         agent.record(k)
-        if agent.seq != sent:
-            raise RuntimeError(f"lockstep: the robot sent after its hand-over of step {k}")
+        _sent_nothing_since(agent.seq, sent, "robot", k)
         yield Await(k)
         agent.actuate(k)
 
@@ -91,8 +90,14 @@ def controller_side(agent: ControllerSteps, steps: int, begin: Callable[[int], N
         sent = agent.seq
         yield HandOver(k, sent)
         agent.advance(k)
-        if agent.seq != sent:
-            raise RuntimeError(f"lockstep: the controller sent after its hand-over of step {k}")
+        _sent_nothing_since(agent.seq, sent, "controller", k)
+
+
+def _sent_nothing_since(seq: int, sent: int, side: str, k: int) -> None:
+    """RuntimeError if ``side`` (now at sequence number ``seq``) sent after its hand-over of step k,
+    which counted ``sent`` messages: what runs after a hand-over must send nothing."""
+    if seq != sent:
+        raise RuntimeError(f"lockstep: the {side} sent after its hand-over of step {k}")
 
 
 def in_process(robot: Iterator[Event], controller: Iterator[Event]) -> None:

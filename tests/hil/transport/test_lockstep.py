@@ -32,6 +32,19 @@ class Controller:
         self.log.append(("advance", k))
 
 
+class Peer:
+    """A peer that logs the hand-overs and waits it is given."""
+
+    def __init__(self, log):
+        self.log = log
+
+    def hand_over(self, event):
+        self.log.append(("hand over", event.k))
+
+    def wait(self, event):
+        self.log.append(("await", event.k))
+
+
 def _begin(log, side):
     return lambda k: log.append((f"begin {side}", k))
 
@@ -80,30 +93,14 @@ def test_a_side_that_ends_early_is_reported():
 def test_the_controller_hands_over_before_it_advances_its_compensator():
     """advance(k) sends nothing, so the robot need not wait for it (it runs while the robot actuates)."""
     log = []
-
-    class Peer:
-        def hand_over(self, event):
-            log.append(("hand over", event.k))
-
-        def wait(self, event):
-            log.append(("await", event.k))
-
-    lockstep.over(lockstep.controller_side(Controller(log), 1, lambda k: None), Peer())
+    lockstep.over(lockstep.controller_side(Controller(log), 1, lambda k: None), Peer(log))
     assert log == [("await", 0), ("receive", 0), ("hand over", 0), ("advance", 0)]
 
 
 def test_the_robot_hands_over_before_it_records_its_sample():
     """record(k) sends nothing, so the controller need not wait for it (it runs while the controller steps)."""
     log = []
-
-    class Peer:
-        def hand_over(self, event):
-            log.append(("hand over", event.k))
-
-        def wait(self, event):
-            log.append(("await", event.k))
-
-    lockstep.over(lockstep.robot_side(Robot(log), 1, lambda k: None), Peer())
+    lockstep.over(lockstep.robot_side(Robot(log), 1, lambda k: None), Peer(log))
     assert log == [("sense", 0), ("hand over", 0), ("record", 0), ("await", 0), ("actuate", 0)]
 
 
