@@ -68,7 +68,7 @@ def floats_over_numpy(n: int = 20000) -> float:
         alpha1_dot(q, nu, ref, err, c1)
     floats = time.perf_counter() - t0
     qa, nua, ca = np.array(q), np.array(nu), np.array(c1)
-    qr, dqr, ddqr = (np.array(v) for v in ref)
+    qr, dqr, ddqr = (np.array(v) for v in (ref.q, ref.dq, ref.ddq))
     t0 = time.perf_counter()
     for _ in range(n):
         _numpy_law(qa, nua, qr, dqr, ddqr, ca)

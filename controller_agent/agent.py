@@ -250,10 +250,11 @@ class ControllerAgent:
         steps = self.desc.steps
         ends = [start for _, start, _ in self._phases[1:]] + [steps]
         counters = [c for _, _, c in self._phases[1:]] + [self._counters()]
-        phases = [{"version": v, "start_step": a, "end_step": b, **self._figures(a, b, c, later)}
-                  for (v, a, c), b, later in zip(self._phases, ends, counters)]
-        return {**self._figures(0, steps, self._phases[0][2], counters[-1]), "phases": phases,
-                "estimates": self.trace.estimates,
+        spans = list(zip(self._phases, ends, counters))
+        each = [self._figures(a, b, c, later) for (_, a, c), b, later in spans]
+        whole = each[0] if len(each) == 1 else self._figures(0, steps, self._phases[0][2], counters[-1])
+        phases = [{"version": v, "start_step": a, "end_step": b, **f} for ((v, a, _), b, _), f in zip(spans, each)]
+        return {**whole, "phases": phases, "estimates": self.trace.estimates,
                 "margin_held_back": max(self._held_back, self.trigger.rule.held_back)}
 
     def _figures(self, a: int, b: int, start: dict, end: dict) -> dict:

@@ -132,11 +132,13 @@ class Channel:
             out.append(msg)
         del self._times[:len(out)]
         self.delivered += len(out)
-        out.sort(key=lambda m: m.seq)
+        if len(out) > 1:
+            out.sort(key=lambda m: m.seq)
         # reordered as the loop sees it: behind a higher sequence number delivered at an earlier step
-        self.reordered += sum(1 for m in out if m.seq < self._max_seq)
-        if out:
-            self._max_seq = max(self._max_seq, out[-1].seq)
+        for m in out:
+            if m.seq < self._max_seq:
+                self.reordered += 1
+        self._max_seq = max(self._max_seq, out[-1].seq)
         return out
 
     def next_delivery(self) -> float | None:

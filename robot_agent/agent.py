@@ -54,10 +54,11 @@ class RobotTrace:
         eth = [wrap(q[2] - r[2]) for q, r in zip(self.q, self.q_ref)]
         return ex, ey, eth
 
-    def figures(self, dt: float, a: int, b: int) -> dict:
+    def figures(self, dt: float, a: int, b: int, errors: tuple[list, list, list] | None = None) -> dict:
         """The tracking, input and sensor-channel figures of steps a .. b - 1 (dt [s]):
-        tx_sensor, sent, ise, the maximum position and heading errors of each half, l2_u."""
-        ex, ey, eth = (e[a:b] for e in self.errors())
+        tx_sensor, sent, ise, the maximum position and heading errors of each half, l2_u.
+        ``errors``: the whole trace's ``errors()``, if already computed."""
+        ex, ey, eth = (e[a:b] for e in (errors or self.errors()))
         t = [x - a * dt for x in self.t[a:b]]
         pos = [math.sqrt(x * x + y * y) for x, y in zip(ex, ey)]
         e1, e2 = metrics.max_by_half(t, pos, (b - a) * dt)
@@ -215,19 +216,21 @@ class RobotAgent:
         """The robot side's figures of the run and of each phase, as plain data (docs/metrics.md)."""
         ends = [start for _, start, _ in self._phases[1:]] + [self.desc.steps]
         last = self._counters()
-        phases = [{"version": v, "start_step": start, "end_step": end,
-                   **self._figures(start, end, {k: _minus(later[k], c[k]) for k in c})}
-                  for (v, start, c), end, later in zip(self._phases, ends, [p[2] for p in self._phases[1:]] + [last])]
-        return {**self._figures(0, self.desc.steps, last), "phases": phases,
-                "margin_held_back": max(self._held_back, self._sensor_held_back())}
+        spans = list(zip(self._phases, ends, [p[2] for p in self._phases[1:]] + [last]))
+        errors = self.trace.errors()
+        each = [self._figures(a, b, {k: _minus(later[k], c[k]) for k in c}, errors) for (_, a, c), b, later in spans]
+        # a run of one phase is that phase (its counters start at zero)
+        whole = each[0] if len(each) == 1 else self._figures(0, self.desc.steps, last, errors)
+        phases = [{"version": v, "start_step": a, "end_step": b, **f} for ((v, a, _), b, _), f in zip(spans, each)]
+        return {**whole, "phases": phases, "margin_held_back": max(self._held_back, self._sensor_held_back())}
+
+    def _figures(self, a: int, b: int, counters: dict, errors: tuple[list, list, list]) -> dict:
+        """Figures over steps a .. b - 1, with the given counters and the trace's ``errors()``."""
+        return {**self.trace.figures(self.desc.dt, a, b, errors), "clamped": counters["clamped"],
+                "dropped": dict(counters["dropped"]), "resent": counters["resent"]}
 
     def _sensor_held_back(self) -> float:
         return max((r.held_back for r in self.sensor.trigger.rules), default=0.0) if self.sensor else 0.0
-
-    def _figures(self, a: int, b: int, counters: dict) -> dict:
-        """Figures over steps a .. b - 1, with the given counters."""
-        return {**self.trace.figures(self.desc.dt, a, b), "clamped": counters["clamped"],
-                "dropped": dict(counters["dropped"]), "resent": counters["resent"]}
 
 
 def _minus(later, earlier):

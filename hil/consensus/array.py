@@ -209,7 +209,8 @@ class FollowerArray:
         raised |= np.isinf(x[2])  # math.cos of the heading in the law
         rq, rdq, rddq = self._reference(x[2])
         if run.compensation == "predictor":
-            rq, rdq, _ = extrapolated(RefSample(tuple(rq), tuple(rdq), tuple(rddq)), run.tau)
+            ahead = extrapolated(RefSample(tuple(rq), tuple(rdq), tuple(rddq)), run.tau)
+            rq, rdq = ahead.q, ahead.dq
         u, z1, z2, z2g = self._law(x, rq, rdq, rddq)
         e0, e1 = u[0] - self.u_et[0], u[1] - self.u_et[1]
         c1w, c2 = self._c1w, run.c2

@@ -62,13 +62,22 @@ class Gains(NamedTuple):
     gamma2: Vec = ()
 
 
-class TrackingErrors(NamedTuple):
-    """Z1 [m, m, rad], Z2 [m/s, rad/s], alpha1 [m/s, rad/s], and a = C1 Z1 - q_r-dot - kappa1 eta1 [m/s, m/s, rad/s]."""
+class TrackingErrors:
+    """Z1 [m, m, rad], Z2 [m/s, rad/s], alpha1 [m/s, rad/s], and a = C1 Z1 - q_r-dot - kappa1 eta1 [m/s, m/s, rad/s].
 
-    z1: Vec
-    z2: Vec
-    alpha1: Vec
-    a: Vec
+    Like LawOutput, a plain class that compiled code builds in C (hil.control.references.RefSample).
+    """
+
+    __slots__ = ("a", "alpha1", "z1", "z2")
+
+    def __init__(self, z1: Vec, z2: Vec, alpha1: Vec, a: Vec) -> None:
+        self.z1 = z1
+        self.z2 = z2
+        self.alpha1 = alpha1
+        self.a = a
+
+    def __repr__(self) -> str:
+        return f"TrackingErrors(z1={self.z1}, z2={self.z2}, alpha1={self.alpha1}, a={self.a})"
 
 
 def tracking_errors(
@@ -117,13 +126,19 @@ def alpha1_dot(
     return (-(nu[1] * (-s * a[0] + c * a[1])) - (c * a_dot[0] + s * a_dot[1]), -a_dot[2])
 
 
-class LawOutput(NamedTuple):
+class LawOutput:
     """One evaluation of the control law: u (the robot's input units), the error variables, and
     Z2^T G-hat (units of Z2 times those of G) for the trigger (4.32) / (5.35)."""
 
-    u: Vec
-    err: TrackingErrors
-    z2g: Vec
+    __slots__ = ("err", "u", "z2g")
+
+    def __init__(self, u: Vec, err: TrackingErrors, z2g: Vec) -> None:
+        self.u = u
+        self.err = err
+        self.z2g = z2g
+
+    def __repr__(self) -> str:
+        return f"LawOutput(u={self.u}, err={self.err}, z2g={self.z2g})"
 
 
 @dataclass

@@ -141,18 +141,26 @@ class Sensor:
     seed: int = 0
     sip_period: float = 0.1
     drift: Vec = (0.0, 0.0)
+    # set in __post_init__, as compiled code needs (hil/native.py)
     _rng: random.Random = field(init=False, repr=False)
-    _sip: tuple[Vec, Vec] | None = field(default=None, init=False, repr=False)
-    _offset: list = field(default_factory=lambda: [0.0, 0.0, 0.0], init=False, repr=False)
-    _moved_from: Vec | None = field(default=None, init=False, repr=False)
-    _next_sip: int = field(default=1, init=False, repr=False)  # the SIP at 0 comes with the first read
-    _captured: int = field(default=0, init=False, repr=False)
-    _read: int = field(default=-1, init=False, repr=False)  # SIPs captured at the last read
-    fresh: bool = field(default=True, init=False)
+    _sip: tuple[Vec, Vec] | None = field(init=False, repr=False)
+    _offset: list = field(init=False, repr=False)
+    _moved_from: Vec | None = field(init=False, repr=False)
+    _next_sip: int = field(init=False, repr=False)
+    _captured: int = field(init=False, repr=False)
+    _read: int = field(init=False, repr=False)
+    fresh: bool = field(init=False)
 
     def __post_init__(self) -> None:
         self.noise = tuple(self.noise)
         self._rng = random.Random(self.seed)
+        self._sip = None
+        self._offset = [0.0, 0.0, 0.0]
+        self._moved_from = None
+        self._next_sip = 1  # the SIP at 0 comes with the first read
+        self._captured = 0
+        self._read = -1  # SIPs captured at the last read
+        self.fresh = True
 
     def read(self, x: Sequence[float]) -> tuple[Vec, Vec]:
         """(q, nu) as the robot reports them now, its true state being x."""

@@ -14,22 +14,32 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any
 
 Vec = tuple[float, ...]
 
 
-class RefSample(NamedTuple):
-    """q_r = (x [m], y [m], theta [rad]), its first [m/s, rad/s] and second [m/s^2, rad/s^2] derivatives."""
+class RefSample:
+    """q_r = (x [m], y [m], theta [rad]), its first [m/s, rad/s] and second [m/s^2, rad/s^2] derivatives.
 
-    q: Vec
-    dq: Vec
-    ddq: Vec
+    A plain class, not a NamedTuple: two are made each step, and compiled code builds a plain class
+    in C where a NamedTuple's constructor runs as Python (docs/performance.md).
+    """
+
+    __slots__ = ("ddq", "dq", "q")
+
+    def __init__(self, q: Vec, dq: Vec, ddq: Vec) -> None:
+        self.q = q
+        self.dq = dq
+        self.ddq = ddq
+
+    def __repr__(self) -> str:
+        return f"RefSample(q={self.q}, dq={self.dq}, ddq={self.ddq})"
 
 
-class PathDerivs(NamedTuple):
-    x: tuple[float, float, float, float]
-    y: tuple[float, float, float, float]
+# a path's x and y at one time, each with its first three derivatives: a plain tuple, which compiled
+# code builds in C (a NamedTuple's constructor is Python's)
+PathDerivs = tuple[tuple[float, float, float, float], tuple[float, float, float, float]]
 
 
 class Reference:
@@ -79,10 +89,8 @@ class Circle(Reference):
         r, w = self.radius, self.omega
         a = w * t + self.phase
         c, s = math.cos(a), math.sin(a)
-        return PathDerivs(
-            (self.centre[0] + r * c, -r * w * s, -r * w * w * c, r * w**3 * s),
-            (self.centre[1] + r * s, r * w * c, -r * w * w * s, -r * w**3 * c),
-        )
+        return ((self.centre[0] + r * c, -r * w * s, -r * w * w * c, r * w**3 * s),
+                (self.centre[1] + r * s, r * w * c, -r * w * w * s, -r * w**3 * c))
 
 
 def _quotient(n: Vec, d: Vec) -> tuple[float, float, float, float]:
@@ -119,7 +127,7 @@ class Lemniscate(Reference):
         nx = (a * s, a * w * c, -a * w * w * s, -a * w**3 * c)
         ny = (0.5 * a * s2, a * w * c2, -2 * a * w * w * s2, -4 * a * w**3 * c2)
         fx, fy = _quotient(nx, den), _quotient(ny, den)
-        return PathDerivs((fx[0] + self.origin[0], *fx[1:]), (fy[0] + self.origin[1], *fy[1:]))
+        return (fx[0] + self.origin[0], fx[1], fx[2], fx[3]), (fy[0] + self.origin[1], fy[1], fy[2], fy[3])
 
 
 @dataclass(frozen=True)
@@ -141,10 +149,8 @@ class FigureEight(Reference):
         a, w = self.a, self.omega
         s, c = math.sin(w * t), math.cos(w * t)
         s2, c2 = math.sin(2 * w * t), math.cos(2 * w * t)
-        return PathDerivs(
-            (self.origin[0] + a * s, a * w * c, -a * w * w * s, -a * w**3 * c),
-            (self.origin[1] + 0.5 * a * s2, a * w * c2, -2 * a * w * w * s2, -4 * a * w**3 * c2),
-        )
+        return ((self.origin[0] + a * s, a * w * c, -a * w * w * s, -a * w**3 * c),
+                (self.origin[1] + 0.5 * a * s2, a * w * c2, -2 * a * w * w * s2, -4 * a * w**3 * c2))
 
 
 @dataclass(frozen=True)
@@ -164,9 +170,7 @@ class Line(Reference):
 
     def path(self, t: float) -> PathDerivs:
         vx, vy = self.speed * math.cos(self.heading), self.speed * math.sin(self.heading)
-        return PathDerivs(
-            (self.start[0] + vx * t, vx, 0.0, 0.0), (self.start[1] + vy * t, vy, 0.0, 0.0)
-        )
+        return (self.start[0] + vx * t, vx, 0.0, 0.0), (self.start[1] + vy * t, vy, 0.0, 0.0)
 
 
 KINDS: dict[str, type[Reference]] = {

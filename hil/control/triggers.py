@@ -33,12 +33,19 @@ def norm(v: Sequence[float]) -> float:
     return math.sqrt(sum(x * x for x in v))
 
 
-class LyapunovDecision(NamedTuple):
-    """fire: J > 0; j: J; j0: the part of J without the measurement error."""
+class LyapunovDecision:
+    """fire: J > 0; j: J; j0: the part of J without the measurement error. (A plain class, as
+    hil.control.backstepping.LawOutput: one is made at every control update.)"""
 
-    fire: bool
-    j: float
-    j0: float
+    __slots__ = ("fire", "j", "j0")
+
+    def __init__(self, fire: bool, j: float, j0: float) -> None:
+        self.fire = fire
+        self.j = j
+        self.j0 = j0
+
+    def __repr__(self) -> str:
+        return f"LyapunovDecision(fire={self.fire}, j={self.j}, j0={self.j0})"
 
 
 @dataclass
@@ -123,11 +130,14 @@ class SensorTrigger:
     c2: Vec
     lipschitz: float = 1.0
     form: TriggerForm = TriggerForm()
-    _held: tuple | None = field(default=None, init=False, repr=False)
-    _measured: tuple | None = field(default=None, init=False, repr=False)  # the last sample's (q, nu)
+    # set in __post_init__, as compiled code needs (hil/native.py)
+    _held: tuple | None = field(init=False, repr=False)
+    _measured: tuple | None = field(init=False, repr=False)  # the last sample's (q, nu)
     rules: tuple[TriggerRule, TriggerRule] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
+        self._held = None
+        self._measured = None
         self.rules = (self.form.rule(3), self.form.rule(2))
 
     def reset(self) -> None:

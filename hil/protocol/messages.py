@@ -14,12 +14,17 @@ from typing import Any
 import msgpack
 import numpy as np
 
+from hil.protocol import exact
+
 SCHEMA_VERSION = 1
 
 Vec = tuple[float, ...]
 
 
-@dataclass(frozen=True, slots=True)
+# The two channel messages are not frozen: a frozen dataclass's __init__ sets each field through
+# object.__setattr__, five times as long as a plain one (docs/performance.md), and one of them is
+# built at every step. Nothing writes to a message once it is built.
+@dataclass(slots=True)
 class StateMsg:
     """A sample of the robot: sent on the sensor channel.
 
@@ -41,7 +46,7 @@ class StateMsg:
     version: int = SCHEMA_VERSION
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class CommandMsg:
     """A command: sent on the actuator channel.
 
@@ -168,35 +173,15 @@ def decode_folded(data: bytes, kind: type[Message], run: int):
     return (None, reason, None) if reason else (msg, None, tick)
 
 
-# The fast paths of ``decode`` and ``problem``: a channel message whose every field has exactly the
-# type and shape a sender of ours gives it (ints for the counters, in range; floats, all finite, for
-# the reals; vectors of the right length) is valid. What they accept ``problem``'s full rules accept
-# too; anything else goes to those rules, which name what is wrong.
-
-def _finite_floats(xs: tuple) -> bool:
-    return all(map(float.__instancecheck__, xs)) and all(map(math.isfinite, xs))
-
-
-def _exact_state(seq, t, q, nu, cmd_seq, hold, cfg, vector: Any) -> bool:
-    """StateMsg's fields (its vectors of type ``vector``) as a sender of ours writes them."""
-    return (type(seq) is int and seq >= 0 and type(cmd_seq) is int and cmd_seq >= -1 and type(cfg) is int
-            and cfg >= 1 and type(q) is vector and len(q) == 3 and type(nu) is vector and len(nu) == 2
-            and _finite_floats((t, hold, *q, *nu)))
-
-
-def _exact_command(seq, t, u, theta_norm, g_norm, alpha1, state_seq, cfg, vector: Any) -> bool:
-    """CommandMsg's fields (its vectors of type ``vector``) as a sender of ours writes them."""
-    return (type(seq) is int and seq >= 0 and type(state_seq) is int and state_seq >= -1 and type(cfg) is int
-            and cfg >= 1 and type(u) is vector and len(u) == 2 and type(alpha1) is vector and len(alpha1) == 2
-            and _finite_floats((t, theta_norm, g_norm, *u, *alpha1)))
-
+# The fast paths of ``decode`` and ``problem`` (hil.protocol.exact): a channel message whose every
+# field has exactly the type and shape a sender of ours gives it is valid.
 
 def _exact_wire(o: dict, kind: type[Message]):
     """The message of a decoded map with ``kind``'s fields if it takes a fast path, else None."""
-    if kind is StateMsg and _exact_state(o["seq"], o["t"], o["q"], o["nu"], o["cmd_seq"], o["hold"], o["cfg"], list):
+    if kind is StateMsg and exact.state(o["seq"], o["t"], o["q"], o["nu"], o["cmd_seq"], o["hold"], o["cfg"], list):
         return StateMsg(o["seq"], o["t"], tuple(o["q"]), tuple(o["nu"]), o["cmd_seq"], o["hold"], o["cfg"])
-    if kind is CommandMsg and _exact_command(o["seq"], o["t"], o["u"], o["theta_norm"], o["g_norm"], o["alpha1"],
-                                             o["state_seq"], o["cfg"], list):
+    if kind is CommandMsg and exact.command(o["seq"], o["t"], o["u"], o["theta_norm"], o["g_norm"], o["alpha1"],
+                                            o["state_seq"], o["cfg"], list):
         return CommandMsg(o["seq"], o["t"], tuple(o["u"]), o["theta_norm"], o["g_norm"], tuple(o["alpha1"]),
                           o["state_seq"], o["cfg"])
     return None
@@ -206,10 +191,10 @@ def _exact_message(m) -> bool:
     """A message of ours, built by our agents, takes ``problem``'s fast path."""
     kind = type(m)
     if kind is StateMsg:
-        return m.version == SCHEMA_VERSION and _exact_state(m.seq, m.t, m.q, m.nu, m.cmd_seq, m.hold, m.cfg, tuple)
+        return m.version == SCHEMA_VERSION and exact.state(m.seq, m.t, m.q, m.nu, m.cmd_seq, m.hold, m.cfg, tuple)
     if kind is CommandMsg:
-        return m.version == SCHEMA_VERSION and _exact_command(m.seq, m.t, m.u, m.theta_norm, m.g_norm, m.alpha1,
-                                                              m.state_seq, m.cfg, tuple)
+        return m.version == SCHEMA_VERSION and exact.command(m.seq, m.t, m.u, m.theta_norm, m.g_norm, m.alpha1,
+                                                             m.state_seq, m.cfg, tuple)
     return False
 
 

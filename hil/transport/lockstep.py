@@ -24,23 +24,39 @@ time in lockstep is its virtual send time, so both give the same numbers.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
 from typing import Protocol
 
 
-@dataclass(frozen=True)
+# The two events are plain classes, not dataclasses: a step makes four, and compiled code builds a
+# plain class in C, where a dataclass's generated __init__ runs as Python.
 class HandOver:
     """This side's phase of step ``k`` is done; it has sent channel messages 0 .. ``sent`` - 1."""
 
-    k: int
-    sent: int
+    __slots__ = ("k", "sent")
+
+    def __init__(self, k: int, sent: int) -> None:
+        self.k, self.sent = k, sent
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, HandOver) and (self.k, self.sent) == (other.k, other.sent)
+
+    def __repr__(self) -> str:
+        return f"HandOver(k={self.k}, sent={self.sent})"
 
 
-@dataclass(frozen=True)
 class Await:
     """This side goes on once the peer's phase of step ``k``, and its messages, are in."""
 
-    k: int
+    __slots__ = ("k",)
+
+    def __init__(self, k: int) -> None:
+        self.k = k
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Await) and self.k == other.k
+
+    def __repr__(self) -> str:
+        return f"Await(k={self.k})"
 
 
 Event = HandOver | Await

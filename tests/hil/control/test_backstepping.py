@@ -40,7 +40,7 @@ def v_dot(desc, ctrl, x, eta1, eta2, t):
     C1, C2, k1 = np.diag(g.c1), np.diag(g.c2), g.kappa1
     q, nu = np.array(x[:3]), np.array(x[3:])
     ref = ctrl.reference.sample(t)
-    qr, dqr, ddqr = map(np.array, ref)
+    qr, dqr, ddqr = map(np.array, (ref.q, ref.dq, ref.ddq))
     z1 = q - qr + eta1
     z1[2] = (q[2] - qr[2] + math.pi) % (2 * math.pi) - math.pi + eta1[2]
     s = S(q[2])

@@ -7,6 +7,7 @@ import pytest
 
 from controller_agent.agent import ControllerAgent
 from hil import scenarios
+from hil.control.backstepping import error_form
 from hil.mobile import sim
 from hil.protocol import keys
 from hil.protocol.descriptor import RunDescriptor
@@ -105,28 +106,26 @@ def test_the_shipped_scenarios_default_to_the_printed_triggers_and_laws():
 
 def _recorded_run(desc):
     """The run of ``desc`` as hil.mobile.sim runs it, with every Lyapunov decision of the controller
-    recorded: (W, |Z2^T G-hat|, |e| after the decision, |G-hat| (Frobenius), eta)."""
+    recorded: (W, |Z2^T G-hat|, |e| after the decision, |G-hat| (Frobenius), eta). A decision is
+    read off the controller after its step (the compiled trigger's methods cannot be wrapped)."""
     sc, ca = keys.state("r1"), keys.cmd("r1")
     transport = InMemoryTransport({sc: desc.channel("sc"), ca: desc.channel("ca")})
     robot = RobotAgent(desc, TwinAdapter.for_run(desc), transport)
     controller = ControllerAgent(desc, transport)
     trigger, law, records = controller.trigger, controller.law, []
-    evaluate = trigger.evaluate
-
-    def recording(e, out, fresh=True):
-        d = evaluate(e, out, fresh)
-        eta = trigger.rule.eta  # the dynamic variable the decision compared with
-        w = (d.j0 - out.z2g[0] ** 2 - out.z2g[1] ** 2) / (-2.0 * trigger.zeta)
-        fired = d.fire or controller.seq == 0
-        records.append((w, math.hypot(*out.z2g), 0.0 if fired else math.hypot(*e),
-                        math.sqrt(sum(g * g for g in law.g_hat())), eta))
-        return d
-
-    trigger.evaluate = recording
     for k in range(desc.steps):
         robot.sample(k)
+        held, updates = controller.u_et, controller.control_updates
         controller.step(k)
         robot.actuate(k)
+        if controller.control_updates == updates:
+            continue
+        out = controller._previous[0]  # this step's update
+        e = (out.u[0] - held[0], out.u[1] - held[1])  # the measurement error the decision saw
+        fired = bool(controller.trace.commands) and controller.trace.commands[-1] == k
+        records.append((error_form(out.err, trigger.c1, trigger.c2), math.hypot(*out.z2g),
+                        0.0 if fired else math.hypot(*e), math.sqrt(sum(g * g for g in law.g_hat())),
+                        trigger.rule.eta))  # the dynamic variable the decision compared with
     return records, trigger.rule.held_back
 
 
@@ -184,13 +183,10 @@ def test_a_long_run_takes_each_sip_once():
 
     desc = RunDescriptor.from_dict({"sensing": "arcos", "sip_period": 0.02})
     twin = TwinAdapter.for_run(desc)
-    captures = []
     sensor = twin.sensor
-    capture = sensor.capture
-    sensor.capture = lambda x: (captures.append(twin.t), capture(x))  # count the SIPs as they are taken
     for _ in range(30000):  # 600 s of 20 ms steps: a clock summed from dt drifts by more than 1e-9 s
         twin.advance(0.02)
-    assert len(captures) == 30000 and isinstance(sensor, Sensor)
+    assert sensor._captured == 30000 and isinstance(sensor, Sensor)  # the SIPs taken
 
 
 def test_with_sips_slower_than_dt_the_robust_form_still_tracks():
