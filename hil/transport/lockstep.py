@@ -84,10 +84,11 @@ class ControllerSteps(Protocol):
     def advance(self, k: int) -> None: ...
 
 
-def robot_side(agent: RobotSteps, steps: int, begin: Callable[[int], None]) -> Iterator[Event]:
-    """The robot's part of ``steps`` lockstep steps."""
+def robot_side(agent: RobotSteps, steps: int, begin: Callable[[int], None] | None) -> Iterator[Event]:
+    """The robot's part of ``steps`` lockstep steps (``begin``: None if a step begins with nothing)."""
     for k in range(steps):
-        begin(k)
+        if begin is not None:
+            begin(k)
         agent.sense(k)
         sent = agent.seq
         yield HandOver(k, sent)
@@ -97,10 +98,11 @@ def robot_side(agent: RobotSteps, steps: int, begin: Callable[[int], None]) -> I
         agent.actuate(k)
 
 
-def controller_side(agent: ControllerSteps, steps: int, begin: Callable[[int], None]) -> Iterator[Event]:
-    """The controller's part of ``steps`` lockstep steps."""
+def controller_side(agent: ControllerSteps, steps: int, begin: Callable[[int], None] | None) -> Iterator[Event]:
+    """The controller's part of ``steps`` lockstep steps (``begin`` as in ``robot_side``)."""
     for k in range(steps):
-        begin(k)
+        if begin is not None:
+            begin(k)
         yield Await(k)
         agent.receive(k)
         sent = agent.seq

@@ -99,7 +99,8 @@ class TwinAdapter(RobotAdapter):
         self.x = (float(pose[0]), float(pose[1]), float(pose[2]), *self.x[3:])
 
     def _ramped(self) -> bool:
-        return any(r.limited for r in self.ramps) or self.servos != [None, None]
+        return (self.ramps[0].limited or self.ramps[1].limited or self.servos[0] is not None
+                or self.servos[1] is not None)
 
     def limits(self) -> tuple[float, float]:
         return self.model.limits()
