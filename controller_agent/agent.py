@@ -252,6 +252,7 @@ class ControllerAgent:
         counters = [c for _, _, c in self._phases[1:]] + [self._counters()]
         spans = list(zip(self._phases, ends, counters))
         each = [self._figures(a, b, c, later) for (_, a, c), b, later in spans]
+        # a run of one phase is that phase (the two share their lists, which nothing writes to)
         whole = each[0] if len(each) == 1 else self._figures(0, steps, self._phases[0][2], counters[-1])
         phases = [{"version": v, "start_step": a, "end_step": b, **f} for ((v, a, _), b, _), f in zip(spans, each)]
         return {**whole, "phases": phases, "estimates": self.trace.estimates,

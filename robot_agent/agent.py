@@ -219,7 +219,8 @@ class RobotAgent:
         spans = list(zip(self._phases, ends, [p[2] for p in self._phases[1:]] + [last]))
         errors = self.trace.errors()
         each = [self._figures(a, b, {k: _minus(later[k], c[k]) for k in c}, errors) for (_, a, c), b, later in spans]
-        # a run of one phase is that phase (its counters start at zero)
+        # a run of one phase is that phase (its counters start at zero); the two share their lists,
+        # which nothing writes to once summed up
         whole = each[0] if len(each) == 1 else self._figures(0, self.desc.steps, last, errors)
         phases = [{"version": v, "start_step": a, "end_step": b, **f} for ((v, a, _), b, _), f in zip(spans, each)]
         return {**whole, "phases": phases, "margin_held_back": max(self._held_back, self._sensor_held_back())}

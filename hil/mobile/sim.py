@@ -62,8 +62,10 @@ def run(desc: RunDescriptor, changes: dict[int, dict] | None = None, keep: bool 
         transport.channels[sc].add(new.version, new.channel("sc"))
         transport.channels[ca].add(new.version, new.channel("ca"))
 
-    def begin(agent):  # a side's step boundary: a change starts there (none without changes)
-        return (lambda k: agent.reconfigure(starts[k], k) if k in starts else None) if starts else None
+    def begin(agent):  # a side's step boundary: a change starts there (nothing to do without changes)
+        if not starts:
+            return None
+        return lambda k: agent.reconfigure(starts[k], k) if k in starts else None
 
     lockstep.in_process(lockstep.robot_side(robot, desc.steps, begin(robot)),
                         lockstep.controller_side(controller, desc.steps, begin(controller)))

@@ -5,7 +5,8 @@ Integer counters are ``int`` and in range; the reals are floats, all finite; eac
 type ``vector`` (``tuple`` in a message built here, ``list`` in a decoded wire map) and its
 length. What these accept, ``messages.problem``'s full rules accept too; anything else goes to
 those rules, which name what is wrong. Compiled (hil/native.py): one runs for every message an
-agent takes.
+agent takes. Every value is taken as ``Any``: compiled code holds a typed argument to its type, and
+a wrong-typed value from outside must be refused with its reason, not raise ``TypeError``.
 """
 
 from __future__ import annotations

@@ -22,7 +22,7 @@ Vec = tuple[float, ...]
 
 
 # The two channel messages are not frozen: a frozen dataclass's __init__ sets each field through
-# object.__setattr__, five times as long as a plain one (docs/performance.md), and one of them is
+# object.__setattr__, five times as long as a plain one (bench/object_cost.py), and one of them is
 # built at every step. Nothing writes to a message once it is built.
 @dataclass(slots=True)
 class StateMsg:

@@ -111,6 +111,9 @@ def _sim(pure: bool, *args: str) -> tuple[dict, str]:
     ("ch4-circle", "--mode", "sc", "--set", "T=30"),
     ("ch5-predictor-circle", "--netem-ca", "delay 100ms 20ms loss 5%", "--set", "T=20"),
     ("ch5-lemniscate-noisy", "--set", "T=20"),
+    # the fleets' arrays and the strict-feedback loops take the compiled triggers, forms and sensing too
+    ("ch6-formation", "--set", "T=20", "--set", "trigger_form=dynamic", "--set", "sensing=arcos"),
+    ("ch3-cylindrical", "--set", "T=5"),
 ], ids=lambda a: a[0])
 def test_compiled_and_pure_python_runs_give_the_same_numbers(args):
     pure, pure_file = _sim(True, *args)

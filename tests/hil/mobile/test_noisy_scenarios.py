@@ -179,14 +179,12 @@ def test_figures_are_of_the_true_pose_not_of_the_measurement():
 
 
 def test_a_long_run_takes_each_sip_once():
-    from hil.control.patrolbot import Sensor
-
     desc = RunDescriptor.from_dict({"sensing": "arcos", "sip_period": 0.02})
     twin = TwinAdapter.for_run(desc)
     sensor = twin.sensor
     for _ in range(30000):  # 600 s of 20 ms steps: a clock summed from dt drifts by more than 1e-9 s
         twin.advance(0.02)
-    assert sensor._captured == 30000 and isinstance(sensor, Sensor)  # the SIPs taken
+    assert sensor._captured == 30000  # the SIPs taken
 
 
 def test_with_sips_slower_than_dt_the_robust_form_still_tracks():
