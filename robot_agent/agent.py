@@ -54,11 +54,11 @@ class RobotTrace:
         eth = [wrap(q[2] - r[2]) for q, r in zip(self.q, self.q_ref)]
         return ex, ey, eth
 
-    def figures(self, dt: float, a: int, b: int, errors: tuple[list, list, list] | None = None) -> dict:
+    def figures(self, dt: float, a: int, b: int, errors: tuple[list, list, list]) -> dict:
         """The tracking, input and sensor-channel figures of steps a .. b - 1 (dt [s]):
         tx_sensor, sent, ise, the maximum position and heading errors of each half, l2_u.
-        ``errors``: the whole trace's ``errors()``, if already computed."""
-        ex, ey, eth = (e[a:b] for e in (errors or self.errors()))
+        ``errors``: the whole trace's ``errors()``, computed once for all the ranges asked for."""
+        ex, ey, eth = (e[a:b] for e in errors)
         t = [x - a * dt for x in self.t[a:b]]
         pos = [math.sqrt(x * x + y * y) for x, y in zip(ex, ey)]
         e1, e2 = metrics.max_by_half(t, pos, (b - a) * dt)

@@ -158,8 +158,10 @@ def figures(run: RecordedRun) -> dict:
 def _recompute(run: RecordedRun) -> dict:
     assert run.robot is not None and run.controller is not None and run.figures is not None
     desc, trace, sent = run.descriptor, run.trace(), run.controller_trace()
-    robot = {**run.robot, **trace.figures(desc.dt, 0, desc.steps)}
-    robot["phases"] = [{**p, **trace.figures(desc.dt, p["start_step"], p["end_step"])} for p in run.robot["phases"]]
+    errors = trace.errors()
+    robot = {**run.robot, **trace.figures(desc.dt, 0, desc.steps, errors)}
+    robot["phases"] = [{**p, **trace.figures(desc.dt, p["start_step"], p["end_step"], errors)}
+                       for p in run.robot["phases"]]
     controller = {**run.controller, **_commands(sent, 0, desc.steps)}
     controller["phases"] = [{**p, **_commands(sent, p["start_step"], p["end_step"])}
                             for p in run.controller["phases"]]
