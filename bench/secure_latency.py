@@ -12,24 +12,13 @@ the figure to quote is the secured/insecure ratio within a pair (and its median 
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
+from latency import command_age
+
 from hil.cli.common import progress
-
-
-def command_age(seconds: float, secure: str | None) -> dict:
-    """The ``command_age_ms`` figures of one real-time time-triggered demo run."""
-    cmd = [sys.executable, "-m", "hil.cli", "demo", "--scenario", "ch5-lemniscate", "--mode", "tt",
-           "--clock", "realtime", "--set", f"T={seconds:g}", "--json"]
-    if secure:
-        cmd += ["--secure", secure]
-    out = subprocess.run(cmd, capture_output=True, text=True, check=True)
-    return json.loads(out.stdout)["runs"][0]["command_age_ms"]
 
 
 def main() -> None:
@@ -43,7 +32,8 @@ def main() -> None:
         bar = progress(args.pairs, "pairs", False)
         for pair in range(args.pairs):
             order = (None, certs) if pair % 2 == 0 else (certs, None)
-            ages = {("secured" if s else "insecure"): command_age(args.seconds, s) for s in order}
+            ages = {("secured" if s else "insecure"): command_age(args.seconds, *(["--secure", s] if s else []))
+                    for s in order}
             sec, ins = ages["secured"], ages["insecure"]
             ratios.append((sec["p50"] / ins["p50"], sec["p99"] / ins["p99"]))
             print(f"pair {pair + 1}: insecure p50 {ins['p50']:.3f} ms p99 {ins['p99']:.3f} ms ({ins['n']} commands); "

@@ -125,8 +125,8 @@ def run_realtime(active: ActiveRun, agent: ControllerAgent, robot: Robot, beats:
                 send, msg, arrival = head
                 if math.ceil((msg.t + send - arrival) / dt - 1e-9) > k:
                     break  # it belongs to a later step: end this one first
+                agent.receive(k, now)  # first: the offset is for the steps that follow
                 offset, last_state = min(ages[-OFFSET_WINDOW:]), now
-                agent.receive(k, now)
                 continue
             beats.progress()
             transport.wait(min(end, head[0] if head else end) - now)
