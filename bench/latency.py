@@ -12,11 +12,13 @@ Each pair runs, in an order that alternates from pair to pair:
 
 Both sides of a pair run for ``--seconds`` each, one after the other, with the same session
 settings. The figure to quote is the agents/bare ratio within a pair, and its median over the
-pairs: the bare round trip drifts by a third from one run to the next on these machines (where the
-scheduler puts the processes, how deeply idle vCPUs sleep), more than a single pair resolves.
-``--json``: one JSON object, last, on one line: p50_ratio and p99_ratio (medians over the pairs),
-the medians of the four times [ms], each pair's figures, and ``native``: whether the hot modules
-ran compiled (hil/native.py's ``status()``).
+pairs: the bare round trip drifts by a third or more from one run to the next on these machines
+(docs/performance.md, stop 29), more than a single pair resolves.
+``--json``: one JSON object, last, on one line: ``p50_ratio`` and ``p99_ratio`` (the medians over
+the pairs of the ratios within a pair, which is not the ratio of the medians below); ``p50_ms``,
+``p99_ms``, ``bare_p50_ms``, ``bare_p99_ms`` (the medians over the pairs [ms]); ``pairs`` (per pair:
+``bare`` and ``agents``, each p50, p99 [ms] and n, and the two ratios); and ``native``: whether the
+hot modules ran compiled (hil/native.py's ``status()``).
 """
 
 from __future__ import annotations
@@ -55,8 +57,10 @@ def main() -> None:
     ap.add_argument("--pairs", type=int, default=5, help="bare/agents pairs, the order alternating")
     ap.add_argument("--json", action="store_true", help="also print one JSON object, last, on one line")
     args = ap.parse_args()
-    if args.pairs < 1 or args.seconds <= 0:
-        ap.error(f"--pairs {args.pairs} and --seconds {args.seconds:g} must be positive")
+    if args.pairs < 1:
+        ap.error(f"--pairs {args.pairs}: at least 1")
+    if not args.seconds > 0:
+        ap.error(f"--seconds {args.seconds:g}: must be positive")
     pairs = []
     for pair in range(args.pairs):
         sides = ("bare", "agents") if pair % 2 == 0 else ("agents", "bare")
