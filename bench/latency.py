@@ -32,6 +32,7 @@ import sys
 from pingpong import PERIOD, bare_rtts
 
 from hil import native
+from hil.cli.common import count, positive_seconds
 from hil.control.metrics import percentiles
 
 
@@ -53,14 +54,10 @@ def bare(seconds: float) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=10.0, help="length of each side of a pair [s]")
-    ap.add_argument("--pairs", type=int, default=5, help="bare/agents pairs, the order alternating")
+    ap.add_argument("--seconds", type=positive_seconds, default=10.0, help="length of each side of a pair [s]")
+    ap.add_argument("--pairs", type=count, default=5, help="bare/agents pairs, the order alternating")
     ap.add_argument("--json", action="store_true", help="also print one JSON object, last, on one line")
     args = ap.parse_args()
-    if args.pairs < 1:
-        ap.error(f"--pairs {args.pairs}: at least 1")
-    if not args.seconds > 0:
-        ap.error(f"--seconds {args.seconds:g}: must be positive")
     pairs = []
     for pair in range(args.pairs):
         sides = ("bare", "agents") if pair % 2 == 0 else ("agents", "bare")

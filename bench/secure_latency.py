@@ -18,18 +18,14 @@ from pathlib import Path
 
 from latency import command_age
 
-from hil.cli.common import progress
+from hil.cli.common import count, positive_seconds, progress
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=10.0, help="length of each run [s]")
-    ap.add_argument("--pairs", type=int, default=3, help="secured/insecure pairs, the order alternating")
+    ap.add_argument("--seconds", type=positive_seconds, default=10.0, help="length of each run [s]")
+    ap.add_argument("--pairs", type=count, default=3, help="secured/insecure pairs, the order alternating")
     args = ap.parse_args()
-    if args.pairs < 1:
-        ap.error(f"--pairs {args.pairs}: at least 1")
-    if not args.seconds > 0:
-        ap.error(f"--seconds {args.seconds:g}: must be positive")
     with tempfile.TemporaryDirectory() as tmp:
         certs = str(Path(tmp) / "certs")  # hil demo makes it on first use
         ratios = []
