@@ -9,10 +9,11 @@ transport's callback, its taking of a payload, its publish and its wait in both 
 (hil.transport.zenoh_link) and notes each event's ``time.monotonic()``: one clock for both
 processes on one host. A wrapper takes its time first, then decodes the payload once more to match
 a command with its state. Per state message: the robot's sample instant to its wake-up, its
-wake-up to the state's publish, the publish to the controller's callback, the callback to the
-controller's thread taking it, taking it to the command's publish, that publish to the robot's
-callback, and the whole age. Prints p10 / p50 / p90 [ms]. The wrappers cost a few microseconds
-per event: read the stretches against each other and against bench/latency.py's figures.
+wake-up to the state's publish, the publish to the controller's thread taking it (from the FIFO it
+waits on, with no callback in between: controller_agent.runs), taking it to the command's
+publish, that publish to the robot's callback, and the whole age. Prints p10 / p50 / p90 [ms].
+The wrappers cost a few microseconds per event: read the stretches against each other and against
+bench/latency.py's figures.
 ``--json``: one JSON object, last, on one line: the percentiles [ms] by stretch, and ``native``.
 """
 
@@ -81,9 +82,8 @@ if "robot" in sys.argv or "controller" in sys.argv:
     atexit.register(_dump)
 '''
 STRETCHES = ("the robot: sample instant to its wake-up", "the robot: wake-up to its state's publish",
-             "the state's publish to the controller's callback", "the callback to the controller taking it",
-             "taking it to the command's publish", "the command's publish to the robot's callback",
-             "the whole command age")
+             "the state's publish to the controller taking it", "taking it to the command's publish",
+             "the command's publish to the robot's callback", "the whole command age")
 
 
 def _events(directory: Path, role: str) -> list[tuple]:
@@ -91,11 +91,10 @@ def _events(directory: Path, role: str) -> list[tuple]:
 
 
 def stretches(robot: list[tuple], controller: list[tuple]) -> dict[str, list[float]]:
-    """The seven stretches [s] of every state whose command came back."""
+    """The six stretches [s] of every state whose command came back."""
     states = {e[2]: e for e in robot if e[0] == "publish" and "state" in e[1]}
     offset = statistics.median(e[4] - e[6] for e in states.values())  # monotonic - the robot's clock
     wakes = sorted(e[4] for e in robot if e[0] == "woke")
-    called = {e[2]: e[4] for e in controller if e[0] == "callback" and "state" in e[1]}
     taken = {e[2]: e[4] for e in controller if e[0] == "take" and "state" in e[1]}
     answered = {e[3]: e[4] for e in controller if e[0] == "publish" and "cmd" in e[1]}
     back: dict[int, float] = {}
@@ -105,10 +104,10 @@ def stretches(robot: list[tuple], controller: list[tuple]) -> dict[str, list[flo
     out: dict[str, list[float]] = {name: [] for name in STRETCHES}
     for seq, e in states.items():
         i = bisect.bisect_right(wakes, e[4]) - 1
-        if i < 0 or not all(seq in d for d in (called, taken, answered, back)):
+        if i < 0 or not all(seq in d for d in (taken, answered, back)):
             continue
         instant = e[5] + offset
-        times = (instant, wakes[i], e[4], called[seq], taken[seq], answered[seq], back[seq])
+        times = (instant, wakes[i], e[4], taken[seq], answered[seq], back[seq])
         for name, a, b in zip(STRETCHES, times, times[1:]):
             out[name].append(b - a)
         out[STRETCHES[-1]].append(back[seq] - instant)

@@ -133,7 +133,7 @@ class ControllerNode:
         transport = ZenohTransport(
             self.session, run_id, [keys.cmd(self.id), keys.tick(self.id, "controller")],
             {state: (StateMsg, desc.channel("sc"))}, {} if clock else {keys.tick(self.id, "robot"): state},
-            clock=clock.now if clock else None, timed=[state] if clock else [], fifo=None if clock else state)
+            clock=clock.now if clock else None, timed=[state] if clock else [], fifo=state)
         try:
             agent = ControllerAgent(desc, transport, self.id)
             active = ActiveRun(run_id, ChannelSwitch(desc), transport, state, lambda d, k: self._describe(run_id, d, k))

@@ -4,7 +4,8 @@ figures (DESIGN.md sections 6 and 9).
 In lockstep the loop is hil.transport.lockstep's controller side against the robot's ticks. In
 real time the robot samples on its wall clock; the controller places the robot's time axis on its
 own clock from the states' time stamps (no clock synchronisation); step k lasts until robot time
-(k + 1) dt, and each state is taken as soon as it falls due, in the step it belongs to.
+(k + 1) dt (closed CLOSE_AHEAD before it), and each state is taken as soon as it falls due, in the
+step it belongs to.
 """
 
 from __future__ import annotations
@@ -29,6 +30,9 @@ from hil.transport.clock import RealtimeClock
 
 log = logging.getLogger("hil.controller")
 OFFSET_WINDOW = 500  # states over which the real-time clock offset is the minimum
+# [s] (at most a tenth of dt) how long before the earliest moment the next step's state can come in
+# a real-time step is closed, so that the state finds the controller waiting for it
+CLOSE_AHEAD = 1e-3
 
 
 class RunFailed(Exception):
@@ -104,6 +108,13 @@ def run_realtime(active: ActiveRun, agent: ControllerAgent, robot: Robot, beats:
     recent states: the clocks' offset plus the smallest one-way latency, estimated from the
     states themselves, so nothing depends on when either clock started, and slow drift is
     followed.
+
+    A step is closed (``advance``, then the next step's ``begin``) ``CLOSE_AHEAD`` before its
+    end on that axis, the earliest moment the next step's first state can come in: the state then
+    finds this thread waiting on the states' FIFO, and its command leaves with no step's
+    bookkeeping and no waker's wake-up in its way (docs/performance.md, stop 30). A state of step
+    k is then taken late, in step k + 1, when its latency exceeds the smallest by dt - CLOSE_AHEAD
+    or more (19 ms at 50 Hz), where it took dt before.
     """
     transport, state = active.transport, active.state_key
     dt, n = agent.desc.dt, agent.desc.steps
@@ -116,9 +127,10 @@ def run_realtime(active: ActiveRun, agent: ControllerAgent, robot: Robot, beats:
         beats.progress()
         transport.wait(dt)
     offset, last_state = min(ages), clock.now()
+    ahead = min(CLOSE_AHEAD, dt / 10)
     for k in range(n):
         begin(active, agent, robot, beats, k)
-        end = (k + 1) * dt + offset
+        end = (k + 1) * dt + offset - ahead
         while (now := clock.now()) < end:
             head = transport.peek(state)
             if head is not None and head[0] <= now:

@@ -5,24 +5,26 @@ Received payloads wait, untouched, until the agent's thread takes them at a step
 reason logged once), and the valid ones are offered to the key's netem channel. They wait in one of
 two places:
 
-- the FIFO (``fifo``, lockstep): the one channel key a side waits on (the controller's states,
-  the robot's commands) has a subscriber on ``keys.received(key)`` with a FIFO handler, which
-  takes the key's messages and its sender's hand-overs (tick keys lie under their channel key,
-  hil.protocol.keys.tick). A wait blocks on that FIFO in the agent's thread: a message wakes it
-  directly, with no callback thread in between (docs/performance.md). A FIFO's ``recv`` has no
-  timeout, so a ``Waker`` thread puts a session-local delete on ``keys.wake(key)`` at the wait's
-  deadline (at most WAIT_SLICE ahead, where the waiting side then looks at its peer);
-- the inbox (a SimpleQueue: the Zenoh callback only puts the bytes there), for every other key,
-  and for every key in real time, whose waits end at instants of the agent's clock: a timed wait
-  on the inbox wakes the agent's own thread then, with no waker in between. A side with a FIFO
+- the FIFO (``fifo``): the one channel key a side waits on (in lockstep the controller's states
+  and the robot's commands, in real time the controller's states) has a subscriber on
+  ``keys.received(key)`` with a FIFO handler, which takes the key's messages and its sender's
+  hand-overs (tick keys lie under their channel key, hil.protocol.keys.tick). A wait blocks on
+  that FIFO in the agent's thread: a message wakes it directly, with no callback thread in
+  between (docs/performance.md). A FIFO's ``recv`` has no timeout, so a ``Waker`` thread puts a
+  session-local delete on ``keys.wake(key)`` at the wait's deadline (in lockstep at most
+  WAIT_SLICE ahead, where the waiting side then looks at its peer);
+- the inbox (a SimpleQueue: the Zenoh callback only puts the bytes there), for every other key:
+  a timed wait on it wakes the agent's own thread at the wait's end, with no waker in between,
+  which is what the robot's real-time waits for its sample instants need. A side with a FIFO
   takes the inbox's payloads whenever it wakes.
 
 In lockstep a message's arrival time is its virtual send time (the ``t`` it carries), so
 netem's decisions do not depend on the wall clock; in real time it is the receiver's clock when the
-sample came in. Callback order never decides what the loop sees: due messages come out by
-sequence number. Each channel key's netem is a ``PhasedChannel``: a message goes through the
-impairments of the configuration version it carries. Heartbeats are validated and counted as they
-are taken, and never go through netem.
+sample came in: when its callback ran, or, from the FIFO, when the agent's thread took it (the
+thread is waiting in ``recv`` then, unless it was busy). Callback order never decides what the
+loop sees: due messages come out by sequence number. Each channel key's netem is a
+``PhasedChannel``: a message goes through the impairments of the configuration version it
+carries. Heartbeats are validated and counted as they are taken, and never go through netem.
 
 In lockstep a side's hand-over rides on the last channel message of its phase when there is one
 (``hand_over``: each message is held until the next publish or the hand-over, and the phase's last
@@ -122,10 +124,9 @@ class ZenohTransport:
     clock : the receiver's clock [s] in real time; None in lockstep
     timed : channel keys whose arrival ages (arrival on ``clock`` minus the t carried) are kept
     beats : received heartbeat keys (real time)
-    fifo : lockstep only: the received channel key whose samples, and its tick keys' (which lie
-        under it), this side's waits block on in its own thread (a FIFO handler); every other
-        key's payloads are taken at each wake. None: the waits block on the inbox, which every
-        key feeds.
+    fifo : the received channel key whose samples, and its tick keys' (which lie under it), this
+        side's waits block on in its own thread (a FIFO handler); every other key's payloads are
+        taken at each wake. None: the waits block on the inbox, which every key feeds.
     """
 
     def __init__(self, session: zenoh.Session, run: int, publish: list[str],
@@ -134,7 +135,7 @@ class ZenohTransport:
                  fifo: str | None = None):
         ticks = ticks or {}
         if fifo is not None:
-            _check_fifo(fifo, channels, ticks, beats, clock)
+            _check_fifo(fifo, channels, ticks, beats)
         self.run = run
         self.clock = clock
         self._folded = {channel: tick for tick, channel in ticks.items()}  # channel key -> tick key
@@ -156,7 +157,7 @@ class ZenohTransport:
         self._marks: list[dict[str, Counter]] = [{key: Counter() for key in self.dropped}]
         self._publishers = {key: session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
                             for key in publish}
-        # lockstep: (channel key, the FIFO of its subscriber on keys.received(key), its waker)
+        # (channel key, the FIFO of its subscriber on keys.received(key), its waker)
         self._fifo: tuple[str, Any, Waker] | None = None
         if fifo is not None:
             handler = session.declare_subscriber(keys.received(fifo), zenoh.handlers.FifoChannel(FIFO_CAPACITY))
@@ -322,7 +323,7 @@ class ZenohTransport:
         the key is dropped and counted on it."""
         where = str(sample.key_expr)
         if where == key or where == self._folded.get(key):
-            self._handle(where, None, sample.payload.to_bytes())
+            self._handle(where, self.clock() if self.clock else None, sample.payload.to_bytes())
         elif not self._woken(where, sample):
             self._drop(key, "unexpected key")
 
@@ -396,11 +397,9 @@ class ZenohTransport:
             log.warning("dropped a payload on %s: %s (counted; logged once per reason)", key, reason)
 
 
-def _check_fifo(fifo: str, channels: dict, ticks: dict[str, str], beats: Sequence[str], clock) -> None:
-    """ValueError unless ``fifo`` can be a lockstep FIFO: a received channel key in lockstep, its
-    tick keys under it, and no other received key under it (its payloads would come twice)."""
-    if clock is not None:
-        raise ValueError(f"fifo {fifo!r}: a FIFO is for lockstep, whose waits end at the peer's hand-over")
+def _check_fifo(fifo: str, channels: dict, ticks: dict[str, str], beats: Sequence[str]) -> None:
+    """ValueError unless ``fifo`` can be a FIFO: a received channel key, its tick keys under it, and
+    no other received key under it (its payloads would come twice)."""
     if fifo not in channels:
         raise ValueError(f"fifo {fifo!r} is not a received channel key")
     misplaced = [tick for tick, channel in ticks.items() if channel == fifo and not tick.startswith(f"{fifo}/")]

@@ -171,12 +171,30 @@ def test_a_fifo_wait_ends_by_its_waker_and_strays_under_its_key_are_counted(pair
     rx.close()
 
 
-def test_a_fifo_is_for_lockstep_and_takes_only_its_key_and_its_tick_key(pair):
+def test_a_realtime_fifo_stamps_arrivals_on_the_clock_and_its_timed_wait_ends_by_the_waker(pair):
+    a, b = pair
+    clock_start = time.monotonic()
+    rx = ZenohTransport(b, 1, [], {"t/state": (StateMsg, Channel("delay 50ms"))},
+                        clock=lambda: time.monotonic() - clock_start, timed=["t/state"], fifo="t/state")
+    raw = a.declare_publisher("t/state")
+    matched(raw)
+    t0 = time.monotonic()
+    rx.wait(0.3)  # nothing comes: the waker ends the wait
+    assert 0.3 <= time.monotonic() - t0 < 3.0 and rx.peek("t/state") is None
+    raw.put(encode(_state(0), 1))  # t = 0 carried
+    until(lambda: rx.peek("t/state") is not None, what="the state")
+    send, msg, arrival = rx.peek("t/state")
+    assert msg.seq == 0 and send == pytest.approx(arrival + 0.05)  # netem's delay from the arrival
+    assert 0.3 <= arrival <= time.monotonic() - clock_start  # on the receiver's clock, when taken
+    assert rx.ages["t/state"] == [arrival]
+    rx.close()
+
+
+def test_a_fifo_takes_only_its_key_and_its_tick_key(pair):
     _, b = pair
     state = {"t/state": (StateMsg, Channel())}
     for kwargs, match in (({"ticks": {"t/tick": "t/state"}}, "not under its channel key"),
                           ({"beats": ["t/state/beat"]}, "lies under the FIFO's key"),
-                          ({"clock": time.monotonic}, "a FIFO is for lockstep"),
                           ({"fifo": "t/other"}, "not a received channel key")):
         with pytest.raises(ValueError, match=match):
             ZenohTransport(b, 1, [], state, **{"fifo": "t/state", **kwargs})
