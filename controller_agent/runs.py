@@ -112,7 +112,8 @@ def run_realtime(active: ActiveRun, agent: ControllerAgent, robot: Robot, beats:
     A step is closed (``advance``, then the next step's ``begin``) ``CLOSE_AHEAD`` before its
     end on that axis, the earliest moment the next step's first state can come in: the state then
     finds this thread waiting on the states' FIFO, and its command leaves with no step's
-    bookkeeping and no waker's wake-up in its way (docs/performance.md, stop 30). A state of step
+    bookkeeping in its way (docs/performance.md, stop 30). A state with an emulated delay waits
+    for the waker's wake-up at its due time. A state of step
     k is then taken late, in step k + 1, when its latency exceeds the smallest by dt - CLOSE_AHEAD
     or more (19 ms at 50 Hz), where it took dt before.
     """
@@ -131,8 +132,9 @@ def run_realtime(active: ActiveRun, agent: ControllerAgent, robot: Robot, beats:
     for k in range(n):
         begin(active, agent, robot, beats, k)
         end = (k + 1) * dt + offset - ahead
-        while (now := clock.now()) < end:
+        while clock.now() < end:
             head = transport.peek(state)
+            now = clock.now()  # after the peek: a state taken from the FIFO is stamped as it is taken
             if head is not None and head[0] <= now:
                 send, msg, arrival = head
                 if math.ceil((msg.t + send - arrival) / dt - 1e-9) > k:

@@ -29,12 +29,13 @@ def tick(robot: str, role: str) -> str:
 
 
 def received(channel: str) -> str:
-    """What a lockstep agent subscribes to for a channel key: the key and its sender's ticks."""
+    """What an agent subscribes to for the channel key its FIFO takes (lockstep; the real-time
+    controller's states): the key and its sender's ticks."""
     return f"{channel}/**"
 
 
 def wake(channel: str) -> str:
-    """Where a lockstep agent's waker puts its session-local deletes, under ``received(channel)``."""
+    """Where an agent's waker puts its session-local deletes, under ``received(channel)``."""
     return f"{channel}/wake"
 
 

@@ -58,7 +58,7 @@ from netem import Channel
 
 log = logging.getLogger(__name__)
 WAIT_SLICE = 0.2  # [s] how long a lockstep wait blocks at most before it looks at its deadline and its peer
-# samples the lockstep FIFO holds: a full one holds up Zenoh's receiving thread for the whole session
+# samples a FIFO holds: a full one holds up Zenoh's receiving thread for the whole session
 # (BLOCK congestion control then holds up the sender), so it is far more than the one or two a step
 # brings; the agent empties it at every wait
 FIFO_CAPACITY = 4096
@@ -107,8 +107,9 @@ class Waker:
         while self._due():  # the delete goes outside the lock: a full FIFO may hold it up
             try:
                 self._session.delete(self.key, attachment=self.token, allowed_destination=zenoh.Locality.SESSION_LOCAL)
-            except Exception:  # the session is closing, or Zenoh refused: the wait's own time limit still holds
-                log.exception("the lockstep waker's delete on %s failed", self.key)
+            except Exception:  # the session is closing, or Zenoh refused: a lockstep wait's own time limit
+                # still holds; a real-time wait lasts until the next sample comes in
+                log.exception("the waker's delete on %s failed", self.key)
 
 
 class ZenohTransport:
@@ -318,7 +319,7 @@ class ZenohTransport:
         return True
 
     def _sample(self, key: str, sample: zenoh.Sample) -> None:
-        """One sample of the lockstep FIFO of channel key ``key``: a payload of the key itself or of
+        """One sample of the FIFO of channel key ``key``: a payload of the key itself or of
         its tick key, or its waker's delete (which carries the waker's token); anything else under
         the key is dropped and counted on it."""
         where = str(sample.key_expr)

@@ -187,6 +187,10 @@ def test_a_realtime_fifo_stamps_arrivals_on_the_clock_and_its_timed_wait_ends_by
     assert msg.seq == 0 and send == pytest.approx(arrival + 0.05)  # netem's delay from the arrival
     assert 0.3 <= arrival <= time.monotonic() - clock_start  # on the receiver's clock, when taken
     assert rx.ages["t/state"] == [arrival]
+    stray = a.declare_publisher("t/state/x")  # under the key: only a FIFO on its subtree sees it
+    matched(stray)
+    stray.put(encode(_state(1), 1))
+    until(lambda: rx.take_all() or rx.drops()["t/state"] == {"unexpected key": 1}, what="the stray's drop")
     rx.close()
 
 
