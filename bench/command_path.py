@@ -25,12 +25,13 @@ import bisect
 import json
 import os
 import statistics
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
+from latency import command_age
+
 from hil import native
+from hil.cli.common import positive_seconds
 from hil.control.metrics import percentiles
 
 HOOK = '''
@@ -116,16 +117,14 @@ def stretches(robot: list[tuple], controller: list[tuple]) -> dict[str, list[flo
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--seconds", type=positive_seconds, default=10.0, help="length of the demo run [s]")
     ap.add_argument("--json", action="store_true", help="also print one JSON object, last, on one line")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         directory = Path(tmp)
         (directory / "sitecustomize.py").write_text(HOOK)
         path = os.pathsep.join(p for p in (tmp, os.environ.get("PYTHONPATH")) if p)
-        subprocess.run([sys.executable, "-m", "hil.cli", "demo", "--scenario", "ch5-lemniscate", "--mode", "tt",
-                        "--clock", "realtime", "--set", f"T={args.seconds:g}", "-q"], check=True,
-                       stdout=subprocess.DEVNULL, env={**os.environ, "PYTHONPATH": path, "HIL_COMMAND_PATH": tmp})
+        command_age(args.seconds, env={**os.environ, "PYTHONPATH": path, "HIL_COMMAND_PATH": tmp})
         found = stretches(_events(directory, "robot"), _events(directory, "controller"))
     result = {name: [1e3 * v for v in percentiles(values, (0.1, 0.5, 0.9))] for name, values in found.items()}
     print(f"{len(found[STRETCHES[-1]])} commands, p10 / p50 / p90 [ms]:")

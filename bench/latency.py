@@ -36,12 +36,12 @@ from hil.cli.common import count, positive_seconds
 from hil.control.metrics import percentiles
 
 
-def command_age(seconds: float, *options: str) -> dict:
+def command_age(seconds: float, *options: str, env: dict[str, str] | None = None) -> dict:
     """The ``command_age_ms`` figures (p50, p99 [ms], n) of one real-time time-triggered demo run of
-    ch5-lemniscate, with ``options`` added to its command line."""
+    ch5-lemniscate, with ``options`` added to its command line (and ``env`` as its environment)."""
     cmd = [sys.executable, "-m", "hil.cli", "demo", "--scenario", "ch5-lemniscate", "--mode", "tt",
            "--clock", "realtime", "--set", f"T={seconds:g}", "--json", *options]
-    out = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True, env=env)
     return json.loads(out.stdout)["runs"][0]["command_age_ms"]
 
 

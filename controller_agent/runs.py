@@ -112,10 +112,10 @@ def run_realtime(active: ActiveRun, agent: ControllerAgent, robot: Robot, beats:
     A step is closed (``advance``, then the next step's ``begin``) ``CLOSE_AHEAD`` before its
     end on that axis, the earliest moment the next step's first state can come in: the state then
     finds this thread waiting on the states' FIFO, and its command leaves with no step's
-    bookkeeping in its way (docs/performance.md, stop 30). A state with an emulated delay waits
-    for the waker's wake-up at its due time. A state of step
-    k is then taken late, in step k + 1, when its latency exceeds the smallest by dt - CLOSE_AHEAD
-    or more (19 ms at 50 Hz), where it took dt before.
+    bookkeeping in its way (docs/performance.md, stop 30). A state of step k is then taken late,
+    in step k + 1, when its latency exceeds the smallest by dt - CLOSE_AHEAD or more (19 ms at
+    50 Hz), where it took dt before. A state with an emulated delay waits for the waker's wake-up
+    at its due time.
     """
     transport, state = active.transport, active.state_key
     dt, n = agent.desc.dt, agent.desc.steps
